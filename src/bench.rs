@@ -1,0 +1,271 @@
+//! `moodshift bench`: end-to-end throughput of the media stage beside the ffmpeg CLI on the same
+//! file, in the same run.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+
+use crate::media::color::Rect;
+use crate::media::decode::{Decoder, Threads, VideoFrame, WorkingFormat};
+use crate::media::encode::{Container, EncodeSettings, Muxer, Preset};
+use crate::media::pipeline::TranscodeOptions;
+use crate::media::{Edit, FrameProcessor, PassThrough, probe, transcode};
+
+/// What to measure.
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    /// Frame sizes of the generated test clips.
+    pub sizes: Vec<(u32, u32)>,
+    /// Length of each test clip in seconds (30 fps).
+    pub seconds: u32,
+    /// x264 preset for our encoder and ffmpeg's.
+    pub preset: Preset,
+    /// x264 CRF for both.
+    pub crf: f32,
+    /// Runs per measurement; the best is reported.
+    pub repeat: usize,
+    /// Measure this file instead of generated clips.
+    pub input: Option<PathBuf>,
+}
+
+/// Frames per second of each measurement on one clip.
+#[derive(Clone, Debug)]
+pub struct MediaBenchRow {
+    /// Clip description (size or file name).
+    pub clip: String,
+    /// Frames in the clip.
+    pub frames: usize,
+    /// Decode to RGB (multi-threaded decoder).
+    pub decode_fps: f64,
+    /// Encode only (RGB → YUV → x264 → MP4) from frames held in memory.
+    pub encode_fps: f64,
+    /// Our pipeline, every frame decoded to RGB and passed on unchanged, audio copied.
+    pub passthrough_fps: f64,
+    /// Our pipeline, every frame decoded to RGB and written back in full.
+    pub rewrite_fps: f64,
+    /// `ffmpeg -i IN -c:v libx264 -preset P -crf C -c:a copy OUT`.
+    pub ffmpeg_fps: Option<f64>,
+}
+
+impl MediaBenchRow {
+    /// Our pass-through speed as a fraction of ffmpeg's.
+    pub fn ratio(&self) -> Option<f64> {
+        self.ffmpeg_fps.map(|f| self.passthrough_fps / f)
+    }
+}
+
+/// Every frame marked fully changed: measures the RGB → YUV write-back as well.
+struct RewriteAll;
+
+impl FrameProcessor for RewriteAll {
+    fn process(&self, _frame: &mut VideoFrame) -> anyhow::Result<Edit> {
+        Ok(Edit::Full)
+    }
+}
+
+/// Runs the media benchmark and returns one row per clip.
+pub fn run_media(options: &BenchOptions) -> anyhow::Result<Vec<MediaBenchRow>> {
+    let dir = tempfile::tempdir().context("creating a scratch folder")?;
+    let mut clips: Vec<(String, PathBuf)> = Vec::new();
+    match &options.input {
+        Some(path) => clips.push((path.display().to_string(), path.clone())),
+        None => {
+            for &(w, h) in &options.sizes {
+                let path = dir.path().join(format!("testsrc_{w}x{h}.mp4"));
+                make_test_clip(&path, w, h, options.seconds)?;
+                clips.push((format!("{w}x{h}"), path));
+            }
+        }
+    }
+    let settings = EncodeSettings {
+        crf: options.crf,
+        preset: options.preset,
+        faststart: false,
+    };
+    let mut rows = Vec::new();
+    for (name, path) in clips {
+        let frames = probe(&path)?.frame_count();
+        let best = |f: &mut dyn FnMut() -> anyhow::Result<f64>| -> anyhow::Result<f64> {
+            let mut best = 0.0f64;
+            for _ in 0..options.repeat.max(1) {
+                best = best.max(f()?);
+            }
+            Ok(best)
+        };
+        let out = dir.path().join("out.mp4");
+        let decode_fps = best(&mut || decode_fps(&path))?;
+        let encode_fps = best(&mut || encode_fps(&path, &out, &settings))?;
+        let pipeline = |processor: &dyn FrameProcessor| -> anyhow::Result<f64> {
+            let report = transcode(
+                &path,
+                &out,
+                processor,
+                &TranscodeOptions {
+                    settings: settings.clone(),
+                    overwrite: true,
+                    ..Default::default()
+                },
+            )?;
+            Ok(report.fps())
+        };
+        let mut ffmpeg_fps = None;
+        let mut passthrough_fps = 0.0f64;
+        // Alternate ours and ffmpeg's so both see the same machine load.
+        for _ in 0..options.repeat.max(1) {
+            passthrough_fps = passthrough_fps.max(pipeline(&PassThrough)?);
+            if let Some(f) = ffmpeg_transcode_fps(&path, &out, options, frames)? {
+                ffmpeg_fps = Some(ffmpeg_fps.unwrap_or(0.0f64).max(f));
+            }
+        }
+        let rewrite_fps = best(&mut || pipeline(&RewriteAll))?;
+        rows.push(MediaBenchRow {
+            clip: name,
+            frames,
+            decode_fps,
+            encode_fps,
+            passthrough_fps,
+            rewrite_fps,
+            ffmpeg_fps,
+        });
+    }
+    Ok(rows)
+}
+
+/// Prints rows as a table.
+pub fn print_media(rows: &[MediaBenchRow], options: &BenchOptions) {
+    println!(
+        "media stage, x264 preset {} crf {}, {} rayon threads (best of {})",
+        options.preset.as_str(),
+        options.crf,
+        rayon::current_num_threads(),
+        options.repeat.max(1)
+    );
+    println!(
+        "{:<14} {:>6} {:>12} {:>11} {:>13} {:>13} {:>12} {:>7}",
+        "clip",
+        "frames",
+        "decode→RGB",
+        "encode",
+        "pass-through",
+        "full rewrite",
+        "ffmpeg CLI",
+        "ratio"
+    );
+    for r in rows {
+        let ff = r
+            .ffmpeg_fps
+            .map_or("n/a".to_string(), |f| format!("{f:.1}"));
+        let ratio = r.ratio().map_or("n/a".to_string(), |x| format!("{x:.2}×"));
+        println!(
+            "{:<14} {:>6} {:>12.1} {:>11.1} {:>13.1} {:>13.1} {:>12} {:>7}",
+            r.clip,
+            r.frames,
+            r.decode_fps,
+            r.encode_fps,
+            r.passthrough_fps,
+            r.rewrite_fps,
+            ff,
+            ratio
+        );
+    }
+    println!("(frames per second; ratio = pass-through / ffmpeg CLI transcode of the same file)");
+}
+
+/// Writes a testsrc2 + 440 Hz sine clip with the ffmpeg CLI (H.264 + AAC, 30 fps, GOP 60).
+pub fn make_test_clip(path: &Path, width: u32, height: u32, seconds: u32) -> anyhow::Result<()> {
+    let status = Command::new("ffmpeg")
+        .args(["-y", "-v", "error", "-f", "lavfi", "-i"])
+        .arg(format!("testsrc2=size={width}x{height}:rate=30"))
+        .args([
+            "-f",
+            "lavfi",
+            "-i",
+            "sine=frequency=440:sample_rate=48000",
+            "-t",
+        ])
+        .arg(seconds.to_string())
+        .args([
+            "-c:v", "libx264", "-preset", "veryfast", "-g", "60", "-pix_fmt", "yuv420p", "-c:a",
+            "aac", "-b:a", "128k",
+        ])
+        .arg(path)
+        .status()
+        .context("running the ffmpeg CLI (install ffmpeg)")?;
+    if !status.success() {
+        bail!("ffmpeg could not generate {}", path.display());
+    }
+    Ok(())
+}
+
+fn decode_fps(path: &Path) -> anyhow::Result<f64> {
+    let info = probe(path)?;
+    let mut decoder = Decoder::open(&info, Threads::Auto)?;
+    let working = decoder.working();
+    let start = Instant::now();
+    let mut n = 0usize;
+    while let Some(f) = decoder.next_frame(&mut |_, _| {})? {
+        std::hint::black_box(f.to_rgb(working));
+        n += 1;
+    }
+    Ok(n as f64 / start.elapsed().as_secs_f64())
+}
+
+/// Encodes the clip's first frames (held in memory as RGB) repeatedly to the clip's length.
+fn encode_fps(path: &Path, out: &Path, settings: &EncodeSettings) -> anyhow::Result<f64> {
+    let mut info = probe(path)?;
+    info.audio.clear();
+    let mut decoder = Decoder::open(&info, Threads::Auto)?;
+    let working: WorkingFormat = decoder.working();
+    let mut held = Vec::new();
+    while held.len() < 30 {
+        match decoder.next_frame(&mut |_, _| {})? {
+            Some(f) => held.push((f.to_rgb(working), f)),
+            None => break,
+        }
+    }
+    if held.is_empty() {
+        bail!("no frame decoded");
+    }
+    let mut muxer = Muxer::create(out, Container::Mp4, &info, working, settings)?;
+    let held_len = held.len();
+    let start = Instant::now();
+    let total = info.frame_count();
+    for (i, &pts) in info.video.frames.pts.iter().enumerate() {
+        let (rgb, template) = &mut held[i % held_len];
+        let rect = Rect::full(rgb.width() as usize, rgb.height() as usize);
+        template.write_rgb(rgb, rect, working);
+        muxer.write_frame(template.frame.clone(), pts)?;
+    }
+    muxer.finish()?;
+    Ok(total as f64 / start.elapsed().as_secs_f64())
+}
+
+fn ffmpeg_transcode_fps(
+    path: &Path,
+    out: &Path,
+    options: &BenchOptions,
+    frames: usize,
+) -> anyhow::Result<Option<f64>> {
+    let start = Instant::now();
+    let status = Command::new("ffmpeg")
+        .args(["-y", "-v", "error", "-i"])
+        .arg(path)
+        .args([
+            "-c:v",
+            "libx264",
+            "-preset",
+            options.preset.as_str(),
+            "-crf",
+        ])
+        .arg(options.crf.to_string())
+        .args(["-c:a", "copy"])
+        .arg(out)
+        .status();
+    match status {
+        Ok(s) if s.success() => Ok(Some(frames as f64 / start.elapsed().as_secs_f64())),
+        Ok(_) => bail!("the ffmpeg CLI failed on {}", path.display()),
+        Err(_) => Ok(None),
+    }
+}

@@ -1,0 +1,9 @@
+//! moodshift: post-production facial expression editing for video.
+//!
+//! The pipeline runs one way through these stages; each is a module:
+//! media → track → fit → project → mapping → transform → render/composite → export.
+//! Only the media stage exists so far (see `docs/ARCHITECTURE.md`).
+
+pub mod bench;
+pub mod media;
+pub mod samples;

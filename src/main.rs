@@ -1,0 +1,297 @@
+//! The `moodshift` command-line tool.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::{Context, bail};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use moodshift::bench::{self, BenchOptions};
+use moodshift::media::pipeline::TranscodeOptions;
+use moodshift::media::{
+    EncodeSettings, MediaError, MediaInfo, PassThrough, Preset, Progress, probe, transcode,
+};
+
+#[derive(Parser)]
+#[command(
+    name = "moodshift",
+    version,
+    about = "Post-production facial expression editing for video"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Show the streams, timing and frame count of a media file.
+    Probe {
+        /// The file to inspect.
+        input: PathBuf,
+        /// Also list every frame's timestamp.
+        #[arg(long)]
+        frames: bool,
+    },
+    /// Re-encode a video through moodshift's pipeline (frames unchanged, audio copied).
+    Transcode {
+        /// The input video.
+        input: PathBuf,
+        /// The output file (.mp4, .mov or .mkv).
+        output: PathBuf,
+        #[command(flatten)]
+        encode: EncodeArgs,
+    },
+    /// Run the pipeline on the bundled sample and write out/demo.mp4.
+    Demo {
+        /// Where to write the result.
+        #[arg(short, long, default_value = "out/demo.mp4")]
+        output: PathBuf,
+    },
+    /// Measure throughput beside the ffmpeg CLI on the same files.
+    Bench {
+        /// Frame sizes of the generated test clips.
+        #[arg(long, value_delimiter = ',', default_value = "640x480,1280x720", value_parser = parse_size)]
+        sizes: Vec<(u32, u32)>,
+        /// Seconds per generated clip (30 fps).
+        #[arg(long, default_value_t = 10)]
+        seconds: u32,
+        /// x264 preset for both sides.
+        #[arg(long, value_enum, default_value_t = Preset::Veryfast)]
+        preset: Preset,
+        /// x264 CRF for both sides.
+        #[arg(long, default_value_t = 18.0)]
+        crf: f32,
+        /// Runs per measurement (the best is reported).
+        #[arg(long, default_value_t = 2)]
+        repeat: usize,
+        /// Measure this file instead of generated clips.
+        #[arg(long)]
+        input: Option<PathBuf>,
+    },
+}
+
+#[derive(clap::Args)]
+struct EncodeArgs {
+    /// x264 constant rate factor (0 lossless, 18 visually transparent, 23 x264's default).
+    #[arg(long, default_value_t = 18.0)]
+    crf: f32,
+    /// x264 preset (slower = smaller file at the same quality).
+    #[arg(long, value_enum, default_value_t = Preset::Medium)]
+    preset: Preset,
+    /// Replace the output file when it exists.
+    #[arg(long)]
+    overwrite: bool,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("'{s}' is not WIDTHxHEIGHT"))?;
+    let parse = |v: &str| {
+        v.parse::<u32>()
+            .map_err(|_| format!("'{s}' is not WIDTHxHEIGHT"))
+    };
+    Ok((parse(w)?, parse(h)?))
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("MOODSHIFT_LOG")
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    match run(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let cancelled = matches!(e.downcast_ref::<MediaError>(), Some(MediaError::Cancelled));
+            if cancelled {
+                eprintln!("stopped: cancelled; no output was written");
+                ExitCode::from(130)
+            } else {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
+
+fn run(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Probe { input, frames } => {
+            let info = probe(&input)?;
+            print_info(&info, frames);
+            Ok(())
+        }
+        Command::Transcode {
+            input,
+            output,
+            encode,
+        } => {
+            let settings = EncodeSettings {
+                crf: encode.crf,
+                preset: encode.preset,
+                ..EncodeSettings::default()
+            };
+            run_transcode(&input, &output, settings, encode.overwrite)
+        }
+        Command::Demo { output } => {
+            let sample = moodshift::samples::demo_clip();
+            if !sample.exists() {
+                bail!(
+                    "the bundled sample {} is missing (run samples/make_demo_clip.sh)",
+                    sample.display()
+                );
+            }
+            if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+            }
+            run_transcode(&sample, &output, EncodeSettings::default(), true)?;
+            println!("demo: wrote {}", output.display());
+            Ok(())
+        }
+        Command::Bench {
+            sizes,
+            seconds,
+            preset,
+            crf,
+            repeat,
+            input,
+        } => {
+            let options = BenchOptions {
+                sizes,
+                seconds,
+                preset,
+                crf,
+                repeat,
+                input,
+            };
+            let rows = bench::run_media(&options)?;
+            bench::print_media(&rows, &options);
+            Ok(())
+        }
+    }
+}
+
+fn run_transcode(
+    input: &Path,
+    output: &Path,
+    settings: EncodeSettings,
+    overwrite: bool,
+) -> anyhow::Result<()> {
+    let cancel = Arc::new(AtomicBool::new(false));
+    {
+        let cancel = Arc::clone(&cancel);
+        // A second Ctrl-C during cleanup is not needed: the pipeline stops within a frame.
+        let _ = ctrlc::set_handler(move || cancel.store(true, Ordering::Relaxed));
+    }
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {elapsed_precise} [{wide_bar}] {pos}/{len} frames  {per_sec}  ETA {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    let progress = |p: Progress| {
+        if bar.length() != Some(p.total as u64) {
+            bar.set_length(p.total as u64);
+        }
+        bar.set_position(p.done as u64);
+    };
+    let result = transcode(
+        input,
+        output,
+        &PassThrough,
+        &TranscodeOptions {
+            settings,
+            overwrite,
+            cancel: Some(&cancel),
+            progress: Some(&progress),
+        },
+    );
+    bar.finish_and_clear();
+    let report = result?;
+    println!(
+        "{}: {} frames, {} audio packets copied, {:.1} s ({:.1} fps)",
+        output.display(),
+        report.frames,
+        report.audio_packets,
+        report.seconds,
+        report.fps()
+    );
+    Ok(())
+}
+
+fn print_info(info: &MediaInfo, frames: bool) {
+    let v = &info.video;
+    println!("file:       {}", info.path.display());
+    println!("container:  {}", info.container);
+    if let Some(d) = info.duration {
+        println!("duration:   {d:.3} s");
+    }
+    println!(
+        "video:      stream {} {} {}x{} {} sar {} rotation {}°",
+        v.stream_index,
+        v.codec,
+        v.width,
+        v.height,
+        v.pixel_format,
+        v.sample_aspect_ratio,
+        v.rotation
+    );
+    println!(
+        "            {:?} {:?}{}  time base {}  avg rate {} ({:.3} fps){}",
+        v.color.matrix,
+        v.color.range,
+        if v.color_tagged { "" } else { " (guessed)" },
+        v.time_base,
+        v.avg_frame_rate,
+        v.avg_frame_rate.as_f64(),
+        if v.frames.is_variable_rate() {
+            "  variable frame rate"
+        } else {
+            ""
+        }
+    );
+    println!(
+        "frames:     {} ({:.3} s of video, {} keyframes)",
+        info.frame_count(),
+        info.video_duration(),
+        v.frames.keyframe.iter().filter(|&&k| k).count()
+    );
+    for a in &info.audio {
+        println!(
+            "audio:      stream {} {} {} Hz {} ch, {} packets, {:.3} s",
+            a.stream_index, a.codec, a.sample_rate, a.channels, a.packets, a.duration
+        );
+    }
+    if info.audio.is_empty() {
+        println!("audio:      none");
+    }
+    if info.other_streams > 0 {
+        println!(
+            "other:      {} stream(s) (not copied on export)",
+            info.other_streams
+        );
+    }
+    if frames {
+        println!("frame  pts  time_s  duration  key");
+        for i in 0..v.frames.len() {
+            println!(
+                "{i} {} {:.6} {} {}",
+                v.frames.pts[i],
+                v.time_base.seconds(v.frames.pts[i]),
+                v.frames.duration[i],
+                u8::from(v.frames.keyframe[i])
+            );
+        }
+    }
+}
