@@ -532,7 +532,7 @@ struct RedSquare;
 
 impl FrameProcessor for RedSquare {
     fn wants_frame(&self, index: usize) -> bool {
-        index % 2 == 0
+        index.is_multiple_of(2)
     }
 
     fn process(&self, frame: &mut VideoFrame) -> anyhow::Result<Edit> {

@@ -48,8 +48,10 @@ impl WorkingFormat {
                 }
             })
         }) {
-            Some(Chroma::Yuv420) if v.width % 2 == 0 && v.height % 2 == 0 => Chroma::Yuv420,
-            Some(Chroma::Yuv422) if v.width % 2 == 0 => Chroma::Yuv422,
+            Some(Chroma::Yuv420) if v.width.is_multiple_of(2) && v.height.is_multiple_of(2) => {
+                Chroma::Yuv420
+            }
+            Some(Chroma::Yuv422) if v.width.is_multiple_of(2) => Chroma::Yuv422,
             _ => Chroma::Yuv444,
         };
         WorkingFormat {
@@ -330,8 +332,8 @@ impl Decoder {
 fn target_size_ok(frame: &frame::Video) -> bool {
     // The fast path needs whole chroma blocks for 4:2:x layouts (odd sizes go through swscale).
     match planar_chroma(frame.format()) {
-        Some(Chroma::Yuv420) => frame.width() % 2 == 0 && frame.height() % 2 == 0,
-        Some(Chroma::Yuv422) => frame.width() % 2 == 0,
+        Some(Chroma::Yuv420) => frame.width().is_multiple_of(2) && frame.height().is_multiple_of(2),
+        Some(Chroma::Yuv422) => frame.width().is_multiple_of(2),
         _ => true,
     }
 }

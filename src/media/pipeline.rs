@@ -63,6 +63,7 @@ pub struct Progress {
 }
 
 /// Options of one transcode run.
+#[derive(Default)]
 pub struct TranscodeOptions<'a> {
     /// Encoder settings.
     pub settings: EncodeSettings,
@@ -72,17 +73,6 @@ pub struct TranscodeOptions<'a> {
     pub cancel: Option<&'a AtomicBool>,
     /// Called from the encoder thread after each frame is written.
     pub progress: Option<&'a (dyn Fn(Progress) + Sync)>,
-}
-
-impl Default for TranscodeOptions<'_> {
-    fn default() -> Self {
-        TranscodeOptions {
-            settings: EncodeSettings::default(),
-            overwrite: false,
-            cancel: None,
-            progress: None,
-        }
-    }
 }
 
 /// What a finished transcode did.
@@ -160,13 +150,11 @@ pub fn transcode(
         let progress = options.progress;
         let encode = s.spawn(move || -> Result<(usize, usize), MediaError> {
             let mut muxer = muxer;
-            let mut done = 0;
-            for frame in enc_rx {
+            for (done, frame) in (1..).zip(enc_rx) {
                 while let Ok((stream, packet)) = audio_rx.try_recv() {
                     muxer.write_copied(stream, packet)?;
                 }
                 muxer.write_frame(frame.frame, frame.pts)?;
-                done += 1;
                 if let Some(report) = progress {
                     report(Progress { done, total });
                 }
