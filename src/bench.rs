@@ -41,6 +41,8 @@ pub struct MediaBenchRow {
     pub decode_fps: f64,
     /// Encode only (RGB → YUV → x264 → MP4) from frames held in memory.
     pub encode_fps: f64,
+    /// Our pipeline with frames the processor does not want (no RGB conversion at all).
+    pub untouched_fps: f64,
     /// Our pipeline, every frame decoded to RGB and passed on unchanged, audio copied.
     pub passthrough_fps: f64,
     /// Our pipeline, every frame decoded to RGB and written back in full.
@@ -53,6 +55,19 @@ impl MediaBenchRow {
     /// Our pass-through speed as a fraction of ffmpeg's.
     pub fn ratio(&self) -> Option<f64> {
         self.ffmpeg_fps.map(|f| self.passthrough_fps / f)
+    }
+}
+
+/// Frames not wanted by the processor: measures the pipeline without any RGB conversion.
+struct SkipAll;
+
+impl FrameProcessor for SkipAll {
+    fn wants_frame(&self, _index: usize) -> bool {
+        false
+    }
+
+    fn process(&self, _frame: &mut VideoFrame) -> anyhow::Result<Edit> {
+        Ok(Edit::Unchanged)
     }
 }
 
@@ -120,11 +135,13 @@ pub fn run_media(options: &BenchOptions) -> anyhow::Result<Vec<MediaBenchRow>> {
             }
         }
         let rewrite_fps = best(&mut || pipeline(&RewriteAll))?;
+        let untouched_fps = best(&mut || pipeline(&SkipAll))?;
         rows.push(MediaBenchRow {
             clip: name,
             frames,
             decode_fps,
             encode_fps,
+            untouched_fps,
             passthrough_fps,
             rewrite_fps,
             ffmpeg_fps,
@@ -143,11 +160,12 @@ pub fn print_media(rows: &[MediaBenchRow], options: &BenchOptions) {
         options.repeat.max(1)
     );
     println!(
-        "{:<14} {:>6} {:>12} {:>11} {:>13} {:>13} {:>12} {:>7}",
+        "{:<14} {:>6} {:>11} {:>9} {:>10} {:>13} {:>13} {:>11} {:>7}",
         "clip",
         "frames",
         "decode→RGB",
         "encode",
+        "untouched",
         "pass-through",
         "full rewrite",
         "ffmpeg CLI",
@@ -159,18 +177,23 @@ pub fn print_media(rows: &[MediaBenchRow], options: &BenchOptions) {
             .map_or("n/a".to_string(), |f| format!("{f:.1}"));
         let ratio = r.ratio().map_or("n/a".to_string(), |x| format!("{x:.2}×"));
         println!(
-            "{:<14} {:>6} {:>12.1} {:>11.1} {:>13.1} {:>13.1} {:>12} {:>7}",
+            "{:<14} {:>6} {:>11.1} {:>9.1} {:>10.1} {:>13.1} {:>13.1} {:>11} {:>7}",
             r.clip,
             r.frames,
             r.decode_fps,
             r.encode_fps,
+            r.untouched_fps,
             r.passthrough_fps,
             r.rewrite_fps,
             ff,
             ratio
         );
     }
-    println!("(frames per second; ratio = pass-through / ffmpeg CLI transcode of the same file)");
+    println!(
+        "(frames per second; untouched = pipeline without RGB conversion, pass-through = every \
+         frame to RGB and back unchanged, full rewrite = every frame converted back to YUV; \
+         ratio = pass-through / ffmpeg CLI transcode of the same file)"
+    );
 }
 
 /// Writes a testsrc2 + 440 Hz sine clip with the ffmpeg CLI (H.264 + AAC, 30 fps, GOP 60).

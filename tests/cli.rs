@@ -117,3 +117,71 @@ fn transcode_and_demo_write_their_outputs() {
     let (original, _) = common::ffprobe_packets(&moodshift::samples::demo_clip(), "a", 0);
     assert_eq!(audio, original, "demo audio copied packet for packet");
 }
+
+#[test]
+fn ctrl_c_stops_cleanly_without_a_half_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("in.mp4");
+    common::ffmpeg(&[
+        "-f",
+        "lavfi",
+        "-i",
+        "testsrc2=size=640x480:rate=30",
+        "-f",
+        "lavfi",
+        "-i",
+        "sine",
+        "-t",
+        "30",
+        "-c:v",
+        "libx264",
+        "-preset",
+        "ultrafast",
+        "-c:a",
+        "aac",
+        input.to_str().unwrap(),
+    ]);
+    let out = dir.path().join("out.mp4");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_moodshift"))
+        .args([
+            "transcode",
+            input.to_str().unwrap(),
+            out.to_str().unwrap(),
+            "--preset",
+            "slow",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let partial = |d: &std::path::Path| {
+        std::fs::read_dir(d)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .any(|e| {
+                e.file_name()
+                    .to_string_lossy()
+                    .contains("moodshift-partial")
+            })
+    };
+    let start = std::time::Instant::now();
+    while !partial(dir.path()) {
+        assert!(start.elapsed().as_secs() < 60, "the export never started");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "finished before it could be interrupted"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cancelled"), "{}", stderr(&o));
+    assert!(!out.exists(), "no file under the final name");
+    assert!(!partial(dir.path()), "the partial file is removed");
+}

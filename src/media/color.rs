@@ -202,21 +202,88 @@ pub fn yuv_to_rgb(
     assert_eq!(rgb.len(), width * height * 3, "RGB buffer size");
     let k = Coefficients::new(spec);
     let (sx, sy) = chroma.shifts();
+    let (cw, _) = chroma.plane_size(width, height);
     for (y, out) in rgb.chunks_exact_mut(width * 3).enumerate() {
         let yrow = &src.data[0][y * src.stride[0]..][..width];
         let cy = y >> sy;
-        let urow = &src.data[1][cy * src.stride[1]..];
-        let vrow = &src.data[2][cy * src.stride[2]..];
-        for (x, (px, &luma)) in out.chunks_exact_mut(3).zip(yrow).enumerate() {
-            let cx = x >> sx;
-            let l = (i32::from(luma) - k.y_offset) * k.y_gain + HALF;
-            let u = i32::from(urow[cx]) - 128;
-            let v = i32::from(vrow[cx]) - 128;
-            px[0] = clamp_u8((l + k.r_v * v) >> FRAC);
-            px[1] = clamp_u8((l - k.g_u * u - k.g_v * v) >> FRAC);
-            px[2] = clamp_u8((l + k.b_u * u) >> FRAC);
+        let urow = &src.data[1][cy * src.stride[1]..][..cw];
+        let vrow = &src.data[2][cy * src.stride[2]..][..cw];
+        if sx == 1 {
+            // Two pixels share one chroma sample: its terms are computed once per pair.
+            let pairs = width / 2;
+            for ((px, l), (&u, &v)) in out
+                .chunks_exact_mut(6)
+                .zip(yrow.chunks_exact(2))
+                .zip(urow.iter().zip(vrow))
+            {
+                let terms = k.chroma_terms(u, v);
+                k.put_rgb(&mut px[..3], l[0], terms);
+                k.put_rgb(&mut px[3..], l[1], terms);
+            }
+            if width % 2 == 1 {
+                let terms = k.chroma_terms(urow[pairs], vrow[pairs]);
+                k.put_rgb(&mut out[pairs * 6..], yrow[width - 1], terms);
+            }
+        } else {
+            for ((px, &l), (&u, &v)) in out.chunks_exact_mut(3).zip(yrow).zip(urow.iter().zip(vrow))
+            {
+                k.put_rgb(px, l, k.chroma_terms(u, v));
+            }
         }
     }
+}
+
+impl Coefficients {
+    /// The red, green and blue chroma contributions of one (U, V) sample, rounding included.
+    #[inline(always)]
+    fn chroma_terms(&self, u: u8, v: u8) -> [i32; 3] {
+        let u = i32::from(u) - 128;
+        let v = i32::from(v) - 128;
+        [
+            self.r_v * v + HALF,
+            HALF - self.g_u * u - self.g_v * v,
+            self.b_u * u + HALF,
+        ]
+    }
+
+    #[inline(always)]
+    fn put_rgb(&self, px: &mut [u8], luma: u8, terms: [i32; 3]) {
+        let l = (i32::from(luma) - self.y_offset) * self.y_gain;
+        px[0] = clamp_u8((l + terms[0]) >> FRAC);
+        px[1] = clamp_u8((l + terms[1]) >> FRAC);
+        px[2] = clamp_u8((l + terms[2]) >> FRAC);
+    }
+
+    #[inline(always)]
+    fn luma(&self, p: &[u8]) -> u8 {
+        clamp_u8(
+            (self.y_rgb[0] * i32::from(p[0])
+                + self.y_rgb[1] * i32::from(p[1])
+                + self.y_rgb[2] * i32::from(p[2])
+                + (self.y_offset << FRAC)
+                + HALF)
+                >> FRAC,
+        )
+    }
+
+    /// U and V of the summed RGB of `1 << log2_n` pixels (their average colour), rounded.
+    #[inline(always)]
+    fn chroma(&self, sum: [i32; 3], log2_n: u32) -> (u8, u8) {
+        let dot = |c: &[i32; 3]| c[0] * sum[0] + c[1] * sum[1] + c[2] * sum[2];
+        let shift = FRAC + log2_n;
+        let round = 1 << (shift - 1);
+        (
+            clamp_u8(((dot(&self.u_rgb) + round) >> shift) + 128),
+            clamp_u8(((dot(&self.v_rgb) + round) >> shift) + 128),
+        )
+    }
+}
+
+#[inline(always)]
+fn add_rgb(sum: &mut [i32; 3], p: &[u8]) {
+    sum[0] += i32::from(p[0]);
+    sum[1] += i32::from(p[1]);
+    sum[2] += i32::from(p[2]);
 }
 
 /// Converts the pixels of `rect` (grown to whole chroma blocks) from packed RGB24 into the
@@ -236,27 +303,95 @@ pub fn rgb_to_yuv(
         return;
     }
     let k = Coefficients::new(spec);
-    let y_off = (k.y_offset << FRAC) + HALF;
-    let pixel_y = |p: &[u8]| -> u8 {
-        clamp_u8(
-            (k.y_rgb[0] * i32::from(p[0])
-                + k.y_rgb[1] * i32::from(p[1])
-                + k.y_rgb[2] * i32::from(p[2])
-                + y_off)
-                >> FRAC,
-        )
-    };
+    let (sx, sy) = chroma.shifts();
+    // Whole blocks only: the aligned rectangle ends on a block edge unless it meets an odd edge.
+    let whole = (rect.x1 - rect.x0) % (1 << sx) == 0 && (rect.y1 - rect.y0) % (1 << sy) == 0;
+    if !whole {
+        return rgb_to_yuv_any(rgb, width, height, rect, chroma, &k, dst);
+    }
+    let (x0, x1) = (rect.x0, rect.x1);
+    let [yp, up, vp] = &mut dst.data;
+    let [ys, us, vs] = dst.stride;
+    for cy in (rect.y0 >> sy)..(rect.y1 >> sy) {
+        let uo = &mut up[cy * us + (x0 >> sx)..][..(x1 - x0) >> sx];
+        let vo = &mut vp[cy * vs + (x0 >> sx)..][..(x1 - x0) >> sx];
+        let row = |y: usize| &rgb[(y * width + x0) * 3..(y * width + x1) * 3];
+        match (sx, sy) {
+            (1, 1) => {
+                let (r0, r1) = (row(2 * cy), row(2 * cy + 1));
+                let (ya, yb) = yp[2 * cy * ys..].split_at_mut(ys);
+                let y0 = &mut ya[x0..x1];
+                let y1 = &mut yb[x0..x1];
+                for (((a, b), (ta, tb)), (u, v)) in r0
+                    .chunks_exact(6)
+                    .zip(r1.chunks_exact(6))
+                    .zip(y0.chunks_exact_mut(2).zip(y1.chunks_exact_mut(2)))
+                    .zip(uo.iter_mut().zip(vo.iter_mut()))
+                {
+                    ta[0] = k.luma(&a[..3]);
+                    ta[1] = k.luma(&a[3..]);
+                    tb[0] = k.luma(&b[..3]);
+                    tb[1] = k.luma(&b[3..]);
+                    let mut sum = [0; 3];
+                    for p in [&a[..3], &a[3..], &b[..3], &b[3..]] {
+                        add_rgb(&mut sum, p);
+                    }
+                    (*u, *v) = k.chroma(sum, 2);
+                }
+            }
+            (1, 0) => {
+                let y0 = &mut yp[cy * ys + x0..][..x1 - x0];
+                for ((a, t), (u, v)) in row(cy)
+                    .chunks_exact(6)
+                    .zip(y0.chunks_exact_mut(2))
+                    .zip(uo.iter_mut().zip(vo.iter_mut()))
+                {
+                    t[0] = k.luma(&a[..3]);
+                    t[1] = k.luma(&a[3..]);
+                    let mut sum = [0; 3];
+                    add_rgb(&mut sum, &a[..3]);
+                    add_rgb(&mut sum, &a[3..]);
+                    (*u, *v) = k.chroma(sum, 1);
+                }
+            }
+            _ => {
+                let y0 = &mut yp[cy * ys + x0..][..x1 - x0];
+                for ((p, t), (u, v)) in row(cy)
+                    .chunks_exact(3)
+                    .zip(y0.iter_mut())
+                    .zip(uo.iter_mut().zip(vo.iter_mut()))
+                {
+                    *t = k.luma(p);
+                    let mut sum = [0; 3];
+                    add_rgb(&mut sum, p);
+                    (*u, *v) = k.chroma(sum, 0);
+                }
+            }
+        }
+    }
+}
+
+/// The general case of [`rgb_to_yuv`]: partial chroma blocks at odd frame edges.
+fn rgb_to_yuv_any(
+    rgb: &[u8],
+    width: usize,
+    height: usize,
+    rect: Rect,
+    chroma: Chroma,
+    k: &Coefficients,
+    dst: &mut PlanesMut<'_>,
+) {
     for y in rect.y0..rect.y1 {
         let src = &rgb[(y * width + rect.x0) * 3..(y * width + rect.x1) * 3];
         let out = &mut dst.data[0][y * dst.stride[0] + rect.x0..][..rect.x1 - rect.x0];
         for (o, p) in out.iter_mut().zip(src.chunks_exact(3)) {
-            *o = pixel_y(p);
+            *o = k.luma(p);
         }
     }
     let (sx, sy) = chroma.shifts();
     let (cw, ch) = chroma.plane_size(width, height);
-    let (cx0, cx1) = (rect.x0 >> sx, (rect.x1.div_ceil(1 << sx)).min(cw));
-    let (cy0, cy1) = (rect.y0 >> sy, (rect.y1.div_ceil(1 << sy)).min(ch));
+    let (cx0, cx1) = (rect.x0 >> sx, rect.x1.div_ceil(1 << sx).min(cw));
+    let (cy0, cy1) = (rect.y0 >> sy, rect.y1.div_ceil(1 << sy).min(ch));
     for cy in cy0..cy1 {
         let ys = cy << sy;
         let ye = ((cy + 1) << sy).min(height);
@@ -266,20 +401,18 @@ pub fn rgb_to_yuv(
             let mut sum = [0i32; 3];
             for yy in ys..ye {
                 for p in rgb[(yy * width + xs) * 3..(yy * width + xe) * 3].chunks_exact(3) {
-                    sum[0] += i32::from(p[0]);
-                    sum[1] += i32::from(p[1]);
-                    sum[2] += i32::from(p[2]);
+                    add_rgb(&mut sum, p);
                 }
             }
             let n = ((ye - ys) * (xe - xs)) as i32;
-            let chroma_of = |c: &[i32; 3]| -> u8 {
+            let uv = |c: &[i32; 3]| -> u8 {
                 let acc = c[0] * sum[0] + c[1] * sum[1] + c[2] * sum[2];
                 // Divide by n with rounding, in fixed point, then add the 128 offset.
                 let scaled = (acc + n * HALF).div_euclid(n);
                 clamp_u8((scaled >> FRAC) + 128)
             };
-            dst.data[1][cy * dst.stride[1] + cx] = chroma_of(&k.u_rgb);
-            dst.data[2][cy * dst.stride[2] + cx] = chroma_of(&k.v_rgb);
+            dst.data[1][cy * dst.stride[1] + cx] = uv(&k.u_rgb);
+            dst.data[2][cy * dst.stride[2] + cx] = uv(&k.v_rgb);
         }
     }
 }
@@ -359,6 +492,49 @@ mod tests {
                     assert!(odd <= 1, "{chroma:?} {spec:?} odd size: max error {odd}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn fast_paths_match_the_general_conversion() {
+        let (w, h) = (24, 10);
+        let mut state = 99u32;
+        let rgb: Vec<u8> = (0..w * h * 3)
+            .map(|_| {
+                state = state.wrapping_mul(1_103_515_245).wrapping_add(12345);
+                (state >> 16) as u8
+            })
+            .collect();
+        for chroma in [Chroma::Yuv420, Chroma::Yuv422, Chroma::Yuv444] {
+            let spec = ColorSpec {
+                matrix: Matrix::Bt709,
+                range: Range::Limited,
+            };
+            let (cw, ch) = chroma.plane_size(w, h);
+            let run = |fast: bool| {
+                let (mut y, mut u, mut v) =
+                    (vec![0u8; w * h], vec![0u8; cw * ch], vec![0u8; cw * ch]);
+                let mut planes = PlanesMut {
+                    data: [&mut y, &mut u, &mut v],
+                    stride: [w, cw, cw],
+                };
+                let rect = Rect::full(w, h);
+                if fast {
+                    rgb_to_yuv(&rgb, w, h, rect, chroma, spec, &mut planes);
+                } else {
+                    rgb_to_yuv_any(
+                        &rgb,
+                        w,
+                        h,
+                        rect,
+                        chroma,
+                        &Coefficients::new(spec),
+                        &mut planes,
+                    );
+                }
+                (y, u, v)
+            };
+            assert_eq!(run(true), run(false), "{chroma:?}");
         }
     }
 

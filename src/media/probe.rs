@@ -215,8 +215,9 @@ pub fn probe(path: &Path) -> Result<MediaInfo, MediaError> {
     // Demux every packet: the video packets give the frame index, the audio ones the counts.
     let mut entries: Vec<(i64, i64, bool)> = Vec::new();
     let mut audio_span: Vec<(i64, i64)> = vec![(i64::MAX, i64::MIN); audio.len()];
-    let mut packet = ffmpeg::Packet::empty();
     loop {
+        // A fresh packet each time: `read` does not release the payload a packet already holds.
+        let mut packet = ffmpeg::Packet::empty();
         match packet.read(&mut input) {
             Ok(()) => {}
             Err(ffmpeg::Error::Eof) => break,
