@@ -220,7 +220,7 @@ pub fn yuv_to_rgb(
                 k.put_rgb(&mut px[..3], l[0], terms);
                 k.put_rgb(&mut px[3..], l[1], terms);
             }
-            if width % 2 == 1 {
+            if !width.is_multiple_of(2) {
                 let terms = k.chroma_terms(urow[pairs], vrow[pairs]);
                 k.put_rgb(&mut out[pairs * 6..], yrow[width - 1], terms);
             }
@@ -305,7 +305,8 @@ pub fn rgb_to_yuv(
     let k = Coefficients::new(spec);
     let (sx, sy) = chroma.shifts();
     // Whole blocks only: the aligned rectangle ends on a block edge unless it meets an odd edge.
-    let whole = (rect.x1 - rect.x0) % (1 << sx) == 0 && (rect.y1 - rect.y0) % (1 << sy) == 0;
+    let whole =
+        (rect.x1 - rect.x0).is_multiple_of(1 << sx) && (rect.y1 - rect.y0).is_multiple_of(1 << sy);
     if !whole {
         return rgb_to_yuv_any(rgb, width, height, rect, chroma, &k, dst);
     }
