@@ -620,3 +620,96 @@ fn edited_regions_change_and_the_rest_is_bit_exact() {
     assert!(mean < 0.1, "mean round-trip error {mean}");
     eprintln!("full write-back: max {max} outside {clipped_blocks} clipped blocks, mean {mean:.4}");
 }
+
+fn ffprobe_colour(path: &Path) -> (String, String, String) {
+    let out = std::process::Command::new("ffprobe")
+        .args(["-v", "error", "-select_streams", "v:0", "-of", "json"])
+        .args([
+            "-show_entries",
+            "stream=color_range,color_space,color_primaries",
+        ])
+        .arg(path)
+        .output()
+        .unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let s = &json["streams"][0];
+    let field = |k: &str| s[k].as_str().unwrap_or("unknown").to_string();
+    (
+        field("color_range"),
+        field("color_space"),
+        field("color_primaries"),
+    )
+}
+
+#[test]
+fn colour_range_and_matrix_are_kept() {
+    let dir = tmp();
+    // Full-range (JPEG) 4:2:0 as phones and webcams write it.
+    let full = dir.path().join("full.mp4");
+    ffmpeg(&[
+        "-f",
+        "lavfi",
+        "-i",
+        "testsrc2=size=320x240:rate=25",
+        "-t",
+        "1",
+        "-c:v",
+        "libx264",
+        "-pix_fmt",
+        "yuvj420p",
+        full.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        probe(&full).unwrap().video.color.range,
+        moodshift::media::color::Range::Full
+    );
+    let out = dir.path().join("full_out.mp4");
+    transcode(&full, &out, &PassThrough, &lossless()).unwrap();
+    assert_eq!(ffprobe_colour(&out).0, "pc", "full range tagged");
+    let (a, b) = (all_frames(&full), all_frames(&out));
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(
+            hash_image(&x.image),
+            hash_image(&y.image),
+            "frame {}",
+            x.index
+        );
+    }
+    // HD BT.709, limited range, tagged.
+    let hd = dir.path().join("hd.mp4");
+    ffmpeg(&[
+        "-f",
+        "lavfi",
+        "-i",
+        "testsrc2=size=1280x720:rate=25",
+        "-t",
+        "1",
+        "-c:v",
+        "libx264",
+        "-preset",
+        "ultrafast",
+        "-pix_fmt",
+        "yuv420p",
+        "-colorspace",
+        "bt709",
+        "-color_primaries",
+        "bt709",
+        "-color_trc",
+        "bt709",
+        "-color_range",
+        "tv",
+        hd.to_str().unwrap(),
+    ]);
+    let info = probe(&hd).unwrap();
+    assert_eq!(
+        info.video.color.matrix,
+        moodshift::media::color::Matrix::Bt709
+    );
+    assert!(info.video.color_tagged);
+    let out = dir.path().join("hd_out.mkv");
+    transcode(&hd, &out, &PassThrough, &fast()).unwrap();
+    assert_eq!(
+        ffprobe_colour(&out),
+        ("tv".to_string(), "bt709".to_string(), "bt709".to_string())
+    );
+}
