@@ -13,21 +13,35 @@ use crate::media::encode::{Container, EncodeSettings, Muxer, Preset};
 use crate::media::pipeline::TranscodeOptions;
 use crate::media::{Edit, FrameProcessor, PassThrough, probe, transcode};
 
-/// What to measure.
-#[derive(Clone, Debug)]
+/// What to measure (also the `moodshift bench` arguments).
+#[derive(Clone, Debug, clap::Args)]
 pub struct BenchOptions {
     /// Frame sizes of the generated test clips.
+    #[arg(long, value_delimiter = ',', default_value = "640x480,1280x720", value_parser = parse_size)]
     pub sizes: Vec<(u32, u32)>,
-    /// Length of each test clip in seconds (30 fps).
+    /// Length of each generated clip in seconds (30 fps).
+    #[arg(long, default_value_t = 10)]
     pub seconds: u32,
     /// x264 preset for our encoder and ffmpeg's.
+    #[arg(long, value_enum, default_value_t = Preset::Veryfast)]
     pub preset: Preset,
     /// x264 CRF for both.
+    #[arg(long, default_value_t = 18.0)]
     pub crf: f32,
     /// Runs per measurement; the best is reported.
+    #[arg(long, default_value_t = 2)]
     pub repeat: usize,
     /// Measure this file instead of generated clips.
+    #[arg(long)]
     pub input: Option<PathBuf>,
+}
+
+/// Parses `WIDTHxHEIGHT`.
+pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("'{s}' is not WIDTHxHEIGHT");
+    let (w, h) = s.split_once('x').ok_or_else(bad)?;
+    let parse = |v: &str| v.parse::<u32>().map_err(|_| bad());
+    Ok((parse(w)?, parse(h)?))
 }
 
 /// Frames per second of each measurement on one clip.

@@ -52,26 +52,7 @@ enum Command {
         output: PathBuf,
     },
     /// Measure throughput beside the ffmpeg CLI on the same files.
-    Bench {
-        /// Frame sizes of the generated test clips.
-        #[arg(long, value_delimiter = ',', default_value = "640x480,1280x720", value_parser = parse_size)]
-        sizes: Vec<(u32, u32)>,
-        /// Seconds per generated clip (30 fps).
-        #[arg(long, default_value_t = 10)]
-        seconds: u32,
-        /// x264 preset for both sides.
-        #[arg(long, value_enum, default_value_t = Preset::Veryfast)]
-        preset: Preset,
-        /// x264 CRF for both sides.
-        #[arg(long, default_value_t = 18.0)]
-        crf: f32,
-        /// Runs per measurement (the best is reported).
-        #[arg(long, default_value_t = 2)]
-        repeat: usize,
-        /// Measure this file instead of generated clips.
-        #[arg(long)]
-        input: Option<PathBuf>,
-    },
+    Bench(BenchOptions),
 }
 
 #[derive(clap::Args)]
@@ -85,17 +66,6 @@ struct EncodeArgs {
     /// Replace the output file when it exists.
     #[arg(long)]
     overwrite: bool,
-}
-
-fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s
-        .split_once('x')
-        .ok_or_else(|| format!("'{s}' is not WIDTHxHEIGHT"))?;
-    let parse = |v: &str| {
-        v.parse::<u32>()
-            .map_err(|_| format!("'{s}' is not WIDTHxHEIGHT"))
-    };
-    Ok((parse(w)?, parse(h)?))
 }
 
 fn main() -> ExitCode {
@@ -157,22 +127,7 @@ fn run(command: Command) -> anyhow::Result<()> {
             println!("demo: wrote {}", output.display());
             Ok(())
         }
-        Command::Bench {
-            sizes,
-            seconds,
-            preset,
-            crf,
-            repeat,
-            input,
-        } => {
-            let options = BenchOptions {
-                sizes,
-                seconds,
-                preset,
-                crf,
-                repeat,
-                input,
-            };
+        Command::Bench(options) => {
             let rows = bench::run_media(&options)?;
             bench::print_media(&rows, &options);
             Ok(())

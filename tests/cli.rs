@@ -122,25 +122,11 @@ fn transcode_and_demo_write_their_outputs() {
 fn ctrl_c_stops_cleanly_without_a_half_file() {
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("in.mp4");
-    common::ffmpeg(&[
-        "-f",
-        "lavfi",
-        "-i",
-        "testsrc2=size=640x480:rate=30",
-        "-f",
-        "lavfi",
-        "-i",
-        "sine",
-        "-t",
-        "30",
-        "-c:v",
-        "libx264",
-        "-preset",
-        "ultrafast",
-        "-c:a",
-        "aac",
-        input.to_str().unwrap(),
-    ]);
+    common::ffmpeg(&format!(
+        "-f lavfi -i testsrc2=size=640x480:rate=30 -f lavfi -i sine -t 30 -c:v libx264 \
+         -preset ultrafast -c:a aac {}",
+        input.display()
+    ));
     let out = dir.path().join("out.mp4");
     let mut child = Command::new(env!("CARGO_BIN_EXE_moodshift"))
         .args([

@@ -150,19 +150,10 @@ fn mov_and_mkv_inputs() {
 fn clip_without_audio() {
     let dir = tmp();
     let input = dir.path().join("silent.mp4");
-    ffmpeg(&[
-        "-f",
-        "lavfi",
-        "-i",
-        "testsrc2=size=320x240:rate=30",
-        "-t",
-        "2",
-        "-c:v",
-        "libx264",
-        "-preset",
-        "veryfast",
-        input.to_str().unwrap(),
-    ]);
+    ffmpeg(&format!(
+        "-f lavfi -i testsrc2=size=320x240:rate=30 -t 2 -c:v libx264 -preset veryfast {}",
+        input.display()
+    ));
     assert!(probe(&input).unwrap().audio.is_empty());
     check_transcode(&input, &dir.path().join("out.mp4"));
 }
@@ -171,27 +162,11 @@ fn clip_without_audio() {
 fn odd_width_and_height() {
     let dir = tmp();
     let input = dir.path().join("odd.mp4");
-    ffmpeg(&[
-        "-f",
-        "lavfi",
-        "-i",
-        "testsrc2=size=322x242:rate=25",
-        "-f",
-        "lavfi",
-        "-i",
-        "sine=frequency=300",
-        "-t",
-        "2",
-        "-vf",
-        "format=yuv444p,crop=321:241:0:0",
-        "-c:v",
-        "libx264",
-        "-pix_fmt",
-        "yuv444p",
-        "-c:a",
-        "aac",
-        input.to_str().unwrap(),
-    ]);
+    ffmpeg(&format!(
+        "-f lavfi -i testsrc2=size=322x242:rate=25 -f lavfi -i sine=frequency=300 -t 2 \
+         -vf format=yuv444p,crop=321:241:0:0 -c:v libx264 -pix_fmt yuv444p -c:a aac {}",
+        input.display()
+    ));
     check_transcode(&input, &dir.path().join("out.mp4"));
     let out = probe(&dir.path().join("out.mp4")).unwrap();
     assert_eq!((out.video.width, out.video.height), (321, 241));
@@ -202,29 +177,12 @@ fn variable_frame_rate() {
     let dir = tmp();
     let mkv = dir.path().join("vfr.mkv");
     // Frame times 15, 40, 80, 135, 160, 200, 255, … ms: durations of 25, 40 and 55 ms.
-    ffmpeg(&[
-        "-f",
-        "lavfi",
-        "-i",
-        "testsrc2=size=320x240:rate=25",
-        "-f",
-        "lavfi",
-        "-i",
-        "sine=frequency=500",
-        "-t",
-        "3",
-        "-vf",
-        r"settb=1/1000,setpts=N*40+if(eq(mod(N\,3)\,0)\,15\,0)",
-        "-fps_mode",
-        "passthrough",
-        "-enc_time_base",
-        "1/1000",
-        "-c:v",
-        "libx264",
-        "-c:a",
-        "aac",
-        mkv.to_str().unwrap(),
-    ]);
+    ffmpeg(&format!(
+        "-f lavfi -i testsrc2=size=320x240:rate=25 -f lavfi -i sine=frequency=500 -t 3 \
+         -vf settb=1/1000,setpts=N*40+if(eq(mod(N\\,3)\\,0)\\,15\\,0) -fps_mode \
+         passthrough -enc_time_base 1/1000 -c:v libx264 -c:a aac {}",
+        mkv.display()
+    ));
     let info = probe(&mkv).unwrap();
     assert!(info.video.frames.is_variable_rate(), "the test clip is VFR");
     check_transcode(&mkv, &dir.path().join("out.mkv"));
@@ -329,25 +287,12 @@ fn seeking_is_frame_exact() {
     check_seeking(&moodshift::samples::demo_clip(), 60);
     check_seeking(&moodshift::samples::carphone(), 60);
     let vfr = dir.path().join("vfr.mkv");
-    ffmpeg(&[
-        "-f",
-        "lavfi",
-        "-i",
-        "testsrc2=size=320x240:rate=25",
-        "-t",
-        "3",
-        "-vf",
-        r"settb=1/1000,setpts=N*40+if(eq(mod(N\,3)\,0)\,15\,0)",
-        "-fps_mode",
-        "passthrough",
-        "-enc_time_base",
-        "1/1000",
-        "-c:v",
-        "libx264",
-        "-g",
-        "20",
-        vfr.to_str().unwrap(),
-    ]);
+    ffmpeg(&format!(
+        "-f lavfi -i testsrc2=size=320x240:rate=25 -t 3 -vf \
+         settb=1/1000,setpts=N*40+if(eq(mod(N\\,3)\\,0)\\,15\\,0) -fps_mode passthrough \
+         -enc_time_base 1/1000 -c:v libx264 -g 20 {}",
+        vfr.display()
+    ));
     check_seeking(&vfr, 60);
 }
 
@@ -393,40 +338,26 @@ fn bad_inputs_give_clear_errors() {
     std::fs::write(&text, "this is not a video\n".repeat(100)).unwrap();
     // Without faststart the index (moov) is at the end: half a file has none.
     let plain = dir.path().join("plain.mp4");
-    ffmpeg(&[
-        "-i",
-        good.to_str().unwrap(),
-        "-c",
-        "copy",
-        plain.to_str().unwrap(),
-    ]);
+    ffmpeg(&format!(
+        "-i {} -c copy {}",
+        good.display(),
+        plain.display()
+    ));
     let plain_bytes = std::fs::read(&plain).unwrap();
     let no_index = dir.path().join("no_index.mp4");
     std::fs::write(&no_index, &plain_bytes[..plain_bytes.len() / 2]).unwrap();
     // With the index in front, the data ends early.
     let cut = dir.path().join("cut.mp4");
     let faststart = dir.path().join("faststart.mp4");
-    ffmpeg(&[
-        "-i",
-        good.to_str().unwrap(),
-        "-c",
-        "copy",
-        "-movflags",
-        "+faststart",
-        faststart.to_str().unwrap(),
-    ]);
+    ffmpeg(&format!(
+        "-i {} -c copy -movflags +faststart {}",
+        good.display(),
+        faststart.display()
+    ));
     let fs_bytes = std::fs::read(&faststart).unwrap();
     std::fs::write(&cut, &fs_bytes[..fs_bytes.len() * 6 / 10]).unwrap();
     let audio_only = dir.path().join("tone.m4a");
-    ffmpeg(&[
-        "-f",
-        "lavfi",
-        "-i",
-        "sine",
-        "-t",
-        "1",
-        audio_only.to_str().unwrap(),
-    ]);
+    ffmpeg(&format!("-f lavfi -i sine -t 1 {}", audio_only.display()));
     let missing = dir.path().join("missing.mp4");
     assert!(!bytes.is_empty());
 
@@ -646,19 +577,10 @@ fn colour_range_and_matrix_are_kept() {
     let dir = tmp();
     // Full-range (JPEG) 4:2:0 as phones and webcams write it.
     let full = dir.path().join("full.mp4");
-    ffmpeg(&[
-        "-f",
-        "lavfi",
-        "-i",
-        "testsrc2=size=320x240:rate=25",
-        "-t",
-        "1",
-        "-c:v",
-        "libx264",
-        "-pix_fmt",
-        "yuvj420p",
-        full.to_str().unwrap(),
-    ]);
+    ffmpeg(&format!(
+        "-f lavfi -i testsrc2=size=320x240:rate=25 -t 1 -c:v libx264 -pix_fmt yuvj420p {}",
+        full.display()
+    ));
     assert_eq!(
         probe(&full).unwrap().video.color.range,
         moodshift::media::color::Range::Full
@@ -677,29 +599,12 @@ fn colour_range_and_matrix_are_kept() {
     }
     // HD BT.709, limited range, tagged.
     let hd = dir.path().join("hd.mp4");
-    ffmpeg(&[
-        "-f",
-        "lavfi",
-        "-i",
-        "testsrc2=size=1280x720:rate=25",
-        "-t",
-        "1",
-        "-c:v",
-        "libx264",
-        "-preset",
-        "ultrafast",
-        "-pix_fmt",
-        "yuv420p",
-        "-colorspace",
-        "bt709",
-        "-color_primaries",
-        "bt709",
-        "-color_trc",
-        "bt709",
-        "-color_range",
-        "tv",
-        hd.to_str().unwrap(),
-    ]);
+    ffmpeg(&format!(
+        "-f lavfi -i testsrc2=size=1280x720:rate=25 -t 1 -c:v libx264 -preset ultrafast \
+         -pix_fmt yuv420p -colorspace bt709 -color_primaries bt709 -color_trc bt709 \
+         -color_range tv {}",
+        hd.display()
+    ));
     let info = probe(&hd).unwrap();
     assert_eq!(
         info.video.color.matrix,

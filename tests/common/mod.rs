@@ -6,11 +6,12 @@ use std::hash::{Hash, Hasher};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// Runs the ffmpeg CLI quietly and panics with its message when it fails.
-pub fn ffmpeg(args: &[&str]) {
+/// Runs the ffmpeg CLI quietly on whitespace-separated arguments (no argument may contain a
+/// space) and panics with its message when it fails.
+pub fn ffmpeg(args: &str) {
     let out = Command::new("ffmpeg")
         .args(["-y", "-v", "error"])
-        .args(args)
+        .args(args.split_whitespace())
         .output()
         .expect("the ffmpeg CLI is installed (see README)");
     assert!(
@@ -23,31 +24,13 @@ pub fn ffmpeg(args: &[&str]) {
 /// A 320x240 testsrc2 clip at 25 fps with a 440 Hz AAC tone, `seconds` long.
 pub fn make_av_clip(path: &Path, seconds: u32) {
     let t = seconds.to_string();
-    ffmpeg(&[
-        "-f",
-        "lavfi",
-        "-i",
-        "testsrc2=size=320x240:rate=25",
-        "-f",
-        "lavfi",
-        "-i",
-        "sine=frequency=440:sample_rate=44100",
-        "-t",
-        &t,
-        "-c:v",
-        "libx264",
-        "-preset",
-        "veryfast",
-        "-g",
-        "25",
-        "-pix_fmt",
-        "yuv420p",
-        "-c:a",
-        "aac",
-        "-b:a",
-        "96k",
-        path.to_str().unwrap(),
-    ]);
+    ffmpeg(&format!(
+        "-f lavfi -i testsrc2=size=320x240:rate=25 -f lavfi -i \
+         sine=frequency=440:sample_rate=44100 -t {} -c:v libx264 -preset veryfast -g 25 \
+         -pix_fmt yuv420p -c:a aac -b:a 96k {}",
+        t,
+        path.display()
+    ));
 }
 
 /// One packet as ffprobe sees it: pts, dts and duration in stream ticks, and its payload md5.
