@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use common::*;
-use moodshift::media::color::Rect;
+use moodshift::media::color::{self, Chroma, Planes, Rect};
 use moodshift::media::pipeline::TranscodeOptions;
 use moodshift::media::{
     Edit, EncodeSettings, FrameProcessor, FrameReader, MediaError, PassThrough, Preset, Progress,
@@ -247,10 +247,56 @@ fn sequential(path: &Path) -> Vec<(i64, u64)> {
         .collect()
 }
 
+/// Hashes of every frame as the ffmpeg CLI decodes the file sequentially (raw 4:2:0 planes,
+/// no frame dropped or duplicated), converted to RGB with our converter: a reference that shares
+/// no decoding or seeking code with `FrameReader`.
+fn ffmpeg_sequential_hashes(path: &Path) -> Vec<u64> {
+    let info = probe(path).unwrap();
+    let (w, h) = (info.video.width as usize, info.video.height as usize);
+    let out = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-i"])
+        .arg(path)
+        .args([
+            "-map",
+            "0:v:0",
+            "-fps_mode",
+            "passthrough",
+            "-f",
+            "rawvideo",
+        ])
+        .args(["-pix_fmt", "yuv420p", "-"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let (cw, ch) = Chroma::Yuv420.plane_size(w, h);
+    let frame_bytes = w * h + 2 * cw * ch;
+    assert_eq!(out.stdout.len() % frame_bytes, 0);
+    out.stdout
+        .chunks_exact(frame_bytes)
+        .map(|f| {
+            let (y, rest) = f.split_at(w * h);
+            let (u, v) = rest.split_at(cw * ch);
+            let mut rgb = vec![0u8; w * h * 3];
+            let planes = Planes {
+                data: [y, u, v],
+                stride: [w, cw, cw],
+            };
+            color::yuv_to_rgb(&planes, Chroma::Yuv420, info.video.color, w, h, &mut rgb);
+            hash_image(&image::RgbImage::from_raw(w as u32, h as u32, rgb).unwrap())
+        })
+        .collect()
+}
+
 fn check_seeking(path: &Path, probes: usize) {
     let reference = sequential(path);
     let info = probe(path).unwrap();
     assert_eq!(reference.len(), info.frame_count());
+    let independent = ffmpeg_sequential_hashes(path);
+    let ours: Vec<u64> = reference.iter().map(|r| r.1).collect();
+    assert_eq!(
+        ours, independent,
+        "sequential decode equals the ffmpeg CLI's"
+    );
     for (i, (pts, _)) in reference.iter().enumerate() {
         assert_eq!(
             *pts, info.video.frames.pts[i],
