@@ -2,8 +2,9 @@
 //!
 //! The pipeline runs one way through these stages; each is a module:
 //! media → track → fit → project → mapping → transform → render/composite → export.
-//! Only the media stage exists so far (see `docs/ARCHITECTURE.md`).
+//! The media and tracking stages exist so far (see `docs/ARCHITECTURE.md`).
 
 pub mod bench;
 pub mod media;
 pub mod samples;
+pub mod track;

@@ -1,0 +1,296 @@
+//! The tracking stage: MediaPipe face detection and 468/478-point face-mesh landmarks, run with
+//! tract, frame to frame (paper §3, first step).
+//!
+//! Per frame the tracker crops the face ROI predicted from the previous frame's landmarks, runs the
+//! mesh model, and keeps the face while its presence score stays ≥ 0.5; otherwise (and on the
+//! first frame) it runs the detector on the same frame and starts again from the detection.
+
+mod detect;
+mod mesh;
+mod models;
+pub mod ops;
+pub mod overlay;
+mod warp;
+
+use image::RgbImage;
+
+pub use models::{ASSETS, asset_sha256};
+pub use warp::Border;
+
+use models::{Model, Models};
+
+/// A rotated rectangle in image pixels; rotation in radians, positive = clockwise on screen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Roi {
+    /// Centre x.
+    pub cx: f32,
+    /// Centre y.
+    pub cy: f32,
+    /// Width.
+    pub width: f32,
+    /// Height.
+    pub height: f32,
+    /// Rotation.
+    pub rotation: f32,
+}
+
+/// One detected face in image pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Detection {
+    /// Confidence in [0, 1].
+    pub score: f32,
+    /// Box left edge.
+    pub xmin: f32,
+    /// Box top edge.
+    pub ymin: f32,
+    /// Box width.
+    pub width: f32,
+    /// Box height.
+    pub height: f32,
+    /// The subject's right eye, left eye, nose tip, mouth centre, right and left ear tragion.
+    pub keypoints: [(f32, f32); 6],
+}
+
+impl Detection {
+    /// Box area in square pixels.
+    pub fn area(&self) -> f32 {
+        self.width * self.height
+    }
+}
+
+/// Which face-mesh network to run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum MeshModel {
+    /// `face_landmark.tflite`: 468 points.
+    #[value(name = "468")]
+    Mesh468,
+    /// `face_landmark_with_attention.tflite`: 478 points with refined lips, eyes and irises.
+    #[default]
+    #[value(name = "478")]
+    Mesh478,
+}
+
+impl MeshModel {
+    /// Number of landmarks the model gives.
+    pub fn points(self) -> usize {
+        match self {
+            MeshModel::Mesh468 => 468,
+            MeshModel::Mesh478 => 478,
+        }
+    }
+}
+
+/// The landmarks of one face in one frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FaceLandmarks {
+    /// 468 or 478 points: x, y in image pixels; z relative depth in pixels (more negative =
+    /// closer to the camera; origin near the mesh's centre).
+    pub points: Vec<[f32; 3]>,
+    /// Face presence score in [0, 1].
+    pub presence: f32,
+    /// The crop the landmarks were computed in.
+    pub roi: Roi,
+    /// True when this frame's ROI came from the detector (first frame or re-acquisition).
+    pub detected: bool,
+}
+
+/// Tracker settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackerSettings {
+    /// Mesh network.
+    pub model: MeshModel,
+    /// Which face to follow when tracking starts: 0 = the largest, 1 = the next, …
+    pub face_index: usize,
+    /// Minimum presence score to keep a face (MediaPipe's `min_tracking_confidence`).
+    pub min_presence: f32,
+}
+
+impl Default for TrackerSettings {
+    fn default() -> Self {
+        TrackerSettings {
+            model: MeshModel::Mesh478,
+            face_index: 0,
+            min_presence: 0.5,
+        }
+    }
+}
+
+/// Errors of the tracking stage.
+#[derive(Debug, thiserror::Error)]
+pub enum TrackError {
+    /// A model asset is damaged or does not match its recorded hash.
+    #[error(
+        "face model '{0}' is damaged (sha256 mismatch); rebuild moodshift from a clean checkout"
+    )]
+    Asset(&'static str),
+    /// tract failed to load or run a model.
+    #[error("running the face model failed: {0}")]
+    Inference(String),
+}
+
+/// Follows one face through a video, frame by frame.
+pub struct FaceTracker {
+    models: Models,
+    settings: TrackerSettings,
+    anchors: Vec<(f32, f32)>,
+    /// The ROI for the next frame, from this frame's landmarks.
+    next_roi: Option<Roi>,
+    /// Where the followed face was last seen (centre and ROI side), for re-acquisition.
+    last_seen: Option<(f32, f32, f32)>,
+}
+
+impl FaceTracker {
+    /// Loads the detector and the chosen mesh model.
+    pub fn new(settings: TrackerSettings) -> Result<Self, TrackError> {
+        Ok(FaceTracker {
+            models: Models::load(settings.model)?,
+            settings,
+            anchors: detect::anchors(),
+            next_roi: None,
+            last_seen: None,
+        })
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &TrackerSettings {
+        &self.settings
+    }
+
+    /// Forgets the followed face (the next frame starts with a detection).
+    pub fn reset(&mut self) {
+        self.next_roi = None;
+        self.last_seen = None;
+    }
+
+    /// All faces the detector finds in an image, strongest first.
+    pub fn detect(&self, image: &RgbImage) -> Result<Vec<Detection>, TrackError> {
+        let (input, letterbox) = detect::input_tensor(image);
+        let out = self
+            .models
+            .run(Model::Detector, input, [1, detect::INPUT, detect::INPUT, 3])?;
+        Ok(detect::decode(&out[0], &out[1], &self.anchors, &letterbox))
+    }
+
+    /// Runs the mesh on one ROI of an image.
+    pub fn landmarks_in(&self, image: &RgbImage, roi: &Roi) -> Result<FaceLandmarks, TrackError> {
+        let input = warp::roi_to_tensor(
+            image,
+            roi,
+            mesh::INPUT,
+            mesh::INPUT,
+            Border::Replicate,
+            (0.0, 1.0),
+        );
+        let out = self.models.run(
+            Model::Mesh(self.settings.model),
+            input,
+            [1, mesh::INPUT, mesh::INPUT, 3],
+        )?;
+        let raw = models::mesh_output(self.settings.model, &out);
+        let presence = 1.0 / (1.0 + (-raw.presence_logit).exp());
+        let points = mesh::project(&mesh::refine(&raw), roi);
+        Ok(FaceLandmarks {
+            points,
+            presence,
+            roi: *roi,
+            detected: false,
+        })
+    }
+
+    /// Landmarks of the followed face in the next frame of a video, or `None` when it is not in
+    /// the frame. Frames must come in presentation order.
+    pub fn track(&mut self, image: &RgbImage) -> Result<Option<FaceLandmarks>, TrackError> {
+        if let Some(roi) = self.next_roi {
+            let face = self.landmarks_in(image, &roi)?;
+            if face.presence >= self.settings.min_presence {
+                return Ok(Some(self.follow(face)));
+            }
+        }
+        // Lost, or not found yet: detect on this very frame.
+        self.next_roi = None;
+        let detections = self.detect(image)?;
+        let Some(det) = self.choose(&detections) else {
+            return Ok(None);
+        };
+        let roi = roi_from_detection(&det);
+        let mut face = self.landmarks_in(image, &roi)?;
+        if face.presence < self.settings.min_presence {
+            return Ok(None);
+        }
+        face.detected = true;
+        Ok(Some(self.follow(face)))
+    }
+
+    fn follow(&mut self, face: FaceLandmarks) -> FaceLandmarks {
+        let next = roi_from_landmarks(&face.points);
+        self.next_roi = Some(next);
+        self.last_seen = Some((next.cx, next.cy, next.width));
+        face
+    }
+
+    /// The detection to follow: near where the face was last seen, else by size rank.
+    fn choose(&self, detections: &[Detection]) -> Option<Detection> {
+        if let Some((x, y, side)) = self.last_seen {
+            let near = detections
+                .iter()
+                .map(|d| {
+                    let (cx, cy) = (d.xmin + d.width / 2.0, d.ymin + d.height / 2.0);
+                    (((cx - x).powi(2) + (cy - y).powi(2)).sqrt(), d)
+                })
+                .filter(|(dist, _)| *dist <= 1.5 * side)
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some((_, d)) = near {
+                return Some(*d);
+            }
+        }
+        let mut by_size: Vec<&Detection> = detections.iter().collect();
+        by_size.sort_by(|a, b| b.area().total_cmp(&a.area()));
+        by_size.get(self.settings.face_index).map(|d| **d)
+    }
+}
+
+fn normalize_radians(a: f32) -> f32 {
+    use std::f32::consts::PI;
+    a - 2.0 * PI * ((a + PI) / (2.0 * PI)).floor()
+}
+
+/// Eye-line rotation (target 0) from two points, MediaPipe's DetectionsToRects formula.
+fn rotation_from(p0: (f32, f32), p1: (f32, f32)) -> f32 {
+    normalize_radians(-(-(p1.1 - p0.1)).atan2(p1.0 - p0.0))
+}
+
+/// MediaPipe's face ROI from a detection: box centre, eye-line rotation, square of 1.5× the long
+/// side.
+pub fn roi_from_detection(d: &Detection) -> Roi {
+    let side = 1.5 * d.width.max(d.height);
+    Roi {
+        cx: d.xmin + d.width / 2.0,
+        cy: d.ymin + d.height / 2.0,
+        width: side,
+        height: side,
+        rotation: rotation_from(d.keypoints[0], d.keypoints[1]),
+    }
+}
+
+/// MediaPipe's ROI for the next frame: bounding box of all landmarks, rotation from the outer eye
+/// corners (33 → 263), square of 1.5× the long side.
+pub fn roi_from_landmarks(points: &[[f32; 3]]) -> Roi {
+    let (mut x0, mut y0, mut x1, mut y1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
+    for p in points {
+        x0 = x0.min(p[0]);
+        x1 = x1.max(p[0]);
+        y0 = y0.min(p[1]);
+        y1 = y1.max(p[1]);
+    }
+    let side = 1.5 * (x1 - x0).max(y1 - y0);
+    Roi {
+        cx: (x0 + x1) / 2.0,
+        cy: (y0 + y1) / 2.0,
+        width: side,
+        height: side,
+        rotation: rotation_from(
+            (points[33][0], points[33][1]),
+            (points[263][0], points[263][1]),
+        ),
+    }
+}
