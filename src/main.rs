@@ -14,6 +14,8 @@ use moodshift::media::pipeline::TranscodeOptions;
 use moodshift::media::{
     EncodeSettings, MediaError, MediaInfo, PassThrough, Preset, Progress, probe, transcode,
 };
+use moodshift::track::overlay::Overlay;
+use moodshift::track::{MeshModel, TrackError, TrackerSettings, track_video};
 
 #[derive(Parser)]
 #[command(
@@ -42,6 +44,22 @@ enum Command {
         input: PathBuf,
         /// The output file (.mp4, .mov or .mkv).
         output: PathBuf,
+        #[command(flatten)]
+        encode: EncodeArgs,
+    },
+    /// Track the face and write a copy of the video with landmarks and mesh drawn over it.
+    Landmarks {
+        /// The input video.
+        input: PathBuf,
+        /// The output video (.mp4, .mov or .mkv).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Face-mesh model: 478 (refined lips, eyes, irises) or 468.
+        #[arg(long, value_enum, default_value_t = MeshModel::Mesh478)]
+        model: MeshModel,
+        /// Which face to follow when several are visible at the start (0 = the largest).
+        #[arg(long, default_value_t = 0)]
+        face: usize,
         #[command(flatten)]
         encode: EncodeArgs,
     },
@@ -80,7 +98,11 @@ fn main() -> ExitCode {
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            let cancelled = matches!(e.downcast_ref::<MediaError>(), Some(MediaError::Cancelled));
+            let cancelled = matches!(e.downcast_ref::<MediaError>(), Some(MediaError::Cancelled))
+                || matches!(
+                    e.downcast_ref::<TrackError>(),
+                    Some(TrackError::Media(MediaError::Cancelled))
+                );
             if cancelled {
                 eprintln!("stopped: cancelled; no output was written");
                 ExitCode::from(130)
@@ -111,6 +133,13 @@ fn run(command: Command) -> anyhow::Result<()> {
             };
             run_transcode(&input, &output, settings, encode.overwrite)
         }
+        Command::Landmarks {
+            input,
+            output,
+            model,
+            face,
+            encode,
+        } => run_landmarks(&input, &output, model, face, &encode),
         Command::Demo { output } => {
             let sample = moodshift::samples::demo_clip();
             if !sample.exists() {
@@ -135,26 +164,98 @@ fn run(command: Command) -> anyhow::Result<()> {
     }
 }
 
+fn progress_bar(what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{spinner}} {what} {{elapsed_precise}} [{{wide_bar}}] {{pos}}/{{len}} frames  {{per_sec}}  ETA {{eta}}"
+        ))
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar
+}
+
+fn cancel_flag() -> Arc<AtomicBool> {
+    let cancel = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&cancel);
+    // The pipeline checks the flag every frame and removes its partial output.
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    cancel
+}
+
+fn run_landmarks(
+    input: &Path,
+    output: &Path,
+    model: MeshModel,
+    face: usize,
+    encode: &EncodeArgs,
+) -> anyhow::Result<()> {
+    // Check the output before spending time on tracking.
+    moodshift::media::OutputFile::create(output, &[input], encode.overwrite)?;
+    moodshift::media::encode::Container::from_path(output)?;
+    let cancel = cancel_flag();
+    let bar = progress_bar("tracking");
+    let settings = TrackerSettings {
+        model,
+        face_index: face,
+        ..TrackerSettings::default()
+    };
+    let track = track_video(
+        input,
+        settings,
+        &|done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        },
+        &cancel,
+    );
+    bar.finish_and_clear();
+    let track = track?;
+    let bar = progress_bar("drawing");
+    let progress = |p: Progress| {
+        bar.set_length(p.total as u64);
+        bar.set_position(p.done as u64);
+    };
+    let result = transcode(
+        input,
+        output,
+        &Overlay {
+            frames: &track.frames,
+        },
+        &TranscodeOptions {
+            settings: EncodeSettings {
+                crf: encode.crf,
+                preset: encode.preset,
+                ..EncodeSettings::default()
+            },
+            overwrite: encode.overwrite,
+            cancel: Some(&cancel),
+            progress: Some(&progress),
+        },
+    );
+    bar.finish_and_clear();
+    result?;
+    let total = track.frames.len();
+    println!(
+        "{}: face found in {} of {} frames ({:.1} %), {} detector start(s)",
+        output.display(),
+        track.found(),
+        total,
+        100.0 * track.found() as f64 / total.max(1) as f64,
+        track.detections()
+    );
+    Ok(())
+}
+
 fn run_transcode(
     input: &Path,
     output: &Path,
     settings: EncodeSettings,
     overwrite: bool,
 ) -> anyhow::Result<()> {
-    let cancel = Arc::new(AtomicBool::new(false));
-    {
-        let cancel = Arc::clone(&cancel);
-        // A second Ctrl-C during cleanup is not needed: the pipeline stops within a frame.
-        let _ = ctrlc::set_handler(move || cancel.store(true, Ordering::Relaxed));
-    }
-    let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} {elapsed_precise} [{wide_bar}] {pos}/{len} frames  {per_sec}  ETA {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
+    let cancel = cancel_flag();
+    let bar = progress_bar("encoding");
     let progress = |p: Progress| {
         if bar.length() != Some(p.total as u64) {
             bar.set_length(p.total as u64);

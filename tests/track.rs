@@ -147,3 +147,129 @@ fn matches_mediapipe_on_the_astronaut_and_a_rotated_crop() {
         }
     }
 }
+
+fn track(path: &Path, model: MeshModel) -> track::VideoTrack {
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let settings = TrackerSettings {
+        model,
+        ..Default::default()
+    };
+    track::track_video(path, settings, &|_, _| {}, &never).unwrap()
+}
+
+fn assert_found_on_nearly_all(path: &Path, model: MeshModel) {
+    let t = track(path, model);
+    let n = t.frames.len();
+    assert_eq!(n, t.info.frame_count());
+    let found = t.found();
+    eprintln!(
+        "{}: face on {found}/{n} frames, {} detector starts",
+        path.display(),
+        t.detections()
+    );
+    assert!(
+        found as f64 >= 0.99 * n as f64,
+        "{}: face on {found}/{n}",
+        path.display()
+    );
+    for face in t.frames.iter().flatten() {
+        assert_eq!(face.points.len(), model.points());
+        assert!(face.presence >= 0.5);
+    }
+}
+
+#[test]
+fn face_found_on_the_sample_clips() {
+    assert_found_on_nearly_all(&moodshift::samples::demo_clip(), MeshModel::Mesh478);
+    assert_found_on_nearly_all(&moodshift::samples::carphone(), MeshModel::Mesh478);
+    assert_found_on_nearly_all(&moodshift::samples::carphone(), MeshModel::Mesh468);
+}
+
+#[test]
+fn face_found_on_shared_media_clips_when_present() {
+    let clips = [
+        "talking/liveportrait_d12.mp4",
+        "talking/liveportrait_d20.mp4",
+        "expressive/liveportrait_d0_smile.mp4",
+        "mead/W009_front_neutral_level1_001.mp4",
+        "mead/W009_front_happy_level3_001.mp4",
+        "mead/W009_front_surprised_level3_001.mp4",
+    ];
+    let present: Vec<_> = clips
+        .iter()
+        .filter_map(|c| common::shared_media(c))
+        .collect();
+    if present.is_empty() {
+        eprintln!("skipped: ../shared/media is absent");
+        return;
+    }
+    for clip in present {
+        assert_found_on_nearly_all(&clip, MeshModel::Mesh478);
+    }
+}
+
+#[test]
+fn a_face_that_leaves_is_absent_and_reacquired() {
+    // The demo clip on a black canvas, moved fully out of the picture from 1.3 s to 2.6 s.
+    let dir = tempfile::tempdir().unwrap();
+    let clip = dir.path().join("leaves.mp4");
+    common::ffmpeg(&format!(
+        "-f lavfi -i color=black:size=480x480:rate=30 -i {} -filter_complex \
+         [0][1]overlay=x=if(between(t\\,1.3\\,2.6)\\,-700\\,0):shortest=1 -c:v libx264 \
+         -preset veryfast -an {}",
+        moodshift::samples::demo_clip().display(),
+        clip.display()
+    ));
+    let t = track(&clip, MeshModel::Mesh478);
+    let info = &t.info;
+    let gone = |i: usize| {
+        let time = info.frame_time(i).unwrap();
+        (1.3..=2.6).contains(&time)
+    };
+    let mut reacquired = false;
+    for (i, face) in t.frames.iter().enumerate() {
+        if gone(i) {
+            assert!(face.is_none(), "frame {i}: the face is out of the picture");
+        } else {
+            let face = face
+                .as_ref()
+                .unwrap_or_else(|| panic!("frame {i}: face missing"));
+            if i > 0 && gone(i - 1) {
+                assert!(face.detected, "frame {i}: re-acquired by the detector");
+                reacquired = true;
+            }
+        }
+    }
+    assert!(reacquired);
+    assert_eq!(t.detections(), 2, "one start, one re-acquisition");
+}
+
+#[test]
+fn several_faces_follow_the_chosen_one() {
+    // The astronaut's head twice: full size on the left, 0.8× on the right.
+    let photo = load("astronaut");
+    let head = image::imageops::crop_imm(&photo, 110, 0, 250, 260).to_image();
+    let small = image::imageops::resize(&head, 200, 208, image::imageops::FilterType::Triangle);
+    let mut canvas = image::RgbImage::new(512, 512);
+    image::imageops::overlay(&mut canvas, &head, 0, 40);
+    image::imageops::overlay(&mut canvas, &small, 290, 150);
+    let probe = FaceTracker::new(TrackerSettings::default()).unwrap();
+    let dets = probe.detect(&canvas).unwrap();
+    assert_eq!(dets.len(), 2, "{dets:?}");
+    for (index, left_side) in [(0usize, true), (1, false)] {
+        let mut tracker = FaceTracker::new(TrackerSettings {
+            face_index: index,
+            ..Default::default()
+        })
+        .unwrap();
+        for frame in 0..3 {
+            let face = tracker.track(&canvas).unwrap().expect("a face");
+            assert_eq!(face.detected, frame == 0, "detector only at the start");
+            assert_eq!(
+                face.roi.cx < 256.0,
+                left_side,
+                "face {index} stays the chosen one"
+            );
+        }
+    }
+}

@@ -446,3 +446,54 @@ enum Found {
     Overshot,
     End,
 }
+
+/// Every frame of a video in presentation order, decoded with frame threading on all cores: the
+/// input of sequential passes such as tracking.
+pub struct Frames {
+    info: MediaInfo,
+    decoder: Decoder,
+    next: usize,
+}
+
+impl Frames {
+    /// Probes and opens a video for one sequential pass.
+    pub fn open(path: &Path) -> Result<Self, MediaError> {
+        let info = probe(path)?;
+        let decoder = Decoder::open(&info, Threads::Auto)?;
+        Ok(Frames {
+            info,
+            decoder,
+            next: 0,
+        })
+    }
+
+    /// The probed facts of the video.
+    pub fn info(&self) -> &MediaInfo {
+        &self.info
+    }
+}
+
+impl Iterator for Frames {
+    type Item = Result<VideoFrame, MediaError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let frame = match self.decoder.next_frame(&mut |_, _| {}) {
+            Ok(Some(f)) => f,
+            Ok(None) => return None,
+            Err(e) => return Some(Err(e)),
+        };
+        let index = self
+            .info
+            .video
+            .frames
+            .position(frame.pts)
+            .unwrap_or(self.next);
+        self.next = index + 1;
+        Some(Ok(VideoFrame {
+            index,
+            pts: frame.pts,
+            time: self.info.video.time_base.seconds(frame.pts),
+            image: frame.to_rgb(self.decoder.working()),
+        }))
+    }
+}

@@ -13,7 +13,7 @@ use std::sync::Once;
 
 use ffmpeg_next as ffmpeg;
 
-pub use decode::{FrameReader, VideoFrame};
+pub use decode::{FrameReader, Frames, VideoFrame};
 pub use encode::{EncodeSettings, Preset};
 pub use output::OutputFile;
 pub use pipeline::{Edit, FrameProcessor, PassThrough, Progress, TranscodeReport, transcode};

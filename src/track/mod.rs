@@ -126,6 +126,85 @@ pub enum TrackError {
     /// tract failed to load or run a model.
     #[error("running the face model failed: {0}")]
     Inference(String),
+    /// Reading the video failed.
+    #[error(transparent)]
+    Media(#[from] crate::media::MediaError),
+}
+
+/// The landmarks of the followed face in every frame of a video.
+#[derive(Clone, Debug)]
+pub struct VideoTrack {
+    /// The probed video.
+    pub info: crate::media::MediaInfo,
+    /// Frame `n`'s landmarks, `None` where the face is not in the frame.
+    pub frames: Vec<Option<FaceLandmarks>>,
+}
+
+impl VideoTrack {
+    /// Frames in which the face was found.
+    pub fn found(&self) -> usize {
+        self.frames.iter().filter(|f| f.is_some()).count()
+    }
+
+    /// Frames whose ROI came from the detector (start and re-acquisitions).
+    pub fn detections(&self) -> usize {
+        self.frames.iter().flatten().filter(|f| f.detected).count()
+    }
+}
+
+/// Tracks the face through a whole video: decoding on its own thread, tracking in this one.
+/// `progress` is called with (frames done, frames total); setting `cancel` stops the pass.
+pub fn track_video(
+    path: &std::path::Path,
+    settings: TrackerSettings,
+    progress: &dyn Fn(usize, usize),
+    cancel: &std::sync::atomic::AtomicBool,
+) -> Result<VideoTrack, TrackError> {
+    use std::sync::atomic::Ordering;
+    let frames = crate::media::Frames::open(path)?;
+    let info = frames.info().clone();
+    let total = info.frame_count();
+    let mut tracker = FaceTracker::new(settings)?;
+    let (tx, rx) = std::sync::mpsc::sync_channel(4);
+    std::thread::scope(|s| {
+        let decode = s.spawn(move || {
+            for frame in frames {
+                if tx.send(frame).is_err() {
+                    break;
+                }
+            }
+        });
+        let mut out: Vec<Option<FaceLandmarks>> = vec![None; total];
+        let mut result = Ok(());
+        for frame in rx.iter() {
+            if cancel.load(Ordering::Relaxed) {
+                result = Err(TrackError::Media(crate::media::MediaError::Cancelled));
+                break;
+            }
+            let frame = match frame {
+                Ok(f) => f,
+                Err(e) => {
+                    result = Err(e.into());
+                    break;
+                }
+            };
+            match tracker.track(&frame.image) {
+                Ok(face) => {
+                    if let Some(slot) = out.get_mut(frame.index) {
+                        *slot = face;
+                    }
+                }
+                Err(e) => {
+                    result = Err(e);
+                    break;
+                }
+            }
+            progress(frame.index + 1, total);
+        }
+        drop(rx);
+        let _ = decode.join();
+        result.map(|()| VideoTrack { info, frames: out })
+    })
 }
 
 /// Follows one face through a video, frame by frame.

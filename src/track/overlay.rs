@@ -123,3 +123,24 @@ pub fn draw(img: &mut RgbImage, face: &FaceLandmarks) -> Rect {
         y1: clamp(y1 + 3.0, img.height()),
     }
 }
+
+/// Export processor drawing tracked landmarks onto the frames where the face was found.
+pub struct Overlay<'a> {
+    /// Frame `n`'s landmarks.
+    pub frames: &'a [Option<FaceLandmarks>],
+}
+
+impl crate::media::FrameProcessor for Overlay<'_> {
+    fn wants_frame(&self, index: usize) -> bool {
+        self.frames.get(index).is_some_and(|f| f.is_some())
+    }
+
+    fn process(&self, frame: &mut crate::media::VideoFrame) -> anyhow::Result<crate::media::Edit> {
+        Ok(
+            match self.frames.get(frame.index).and_then(|f| f.as_ref()) {
+                Some(face) => crate::media::Edit::Region(draw(&mut frame.image, face)),
+                None => crate::media::Edit::Unchanged,
+            },
+        )
+    }
+}
