@@ -210,6 +210,110 @@ pub fn print_media(rows: &[MediaBenchRow], options: &BenchOptions) {
     );
 }
 
+/// End-to-end tracking speed on one clip (decode on its own thread, tracking in another).
+#[derive(Clone, Debug)]
+pub struct TrackBenchRow {
+    /// Clip description.
+    pub clip: String,
+    /// Frames in the clip.
+    pub frames: usize,
+    /// Milliseconds per frame with the 468-point mesh.
+    pub ms_468: f64,
+    /// Milliseconds per frame with the 478-point mesh.
+    pub ms_478: f64,
+    /// Frames in which the face was found (478 model).
+    pub found: usize,
+    /// Milliseconds to load the detector and the 478 mesh (not in the per-frame figures).
+    pub load_ms_478: f64,
+}
+
+/// Tracks the demo clip scaled onto 640×480 / 1280×720 canvases (or `options.input`).
+pub fn run_tracking(options: &BenchOptions) -> anyhow::Result<Vec<TrackBenchRow>> {
+    use crate::track::{FaceTracker, MeshModel, TrackerSettings, track_video};
+    let dir = tempfile::tempdir().context("creating a scratch folder")?;
+    let mut clips: Vec<(String, PathBuf)> = Vec::new();
+    match &options.input {
+        Some(path) => clips.push((path.display().to_string(), path.clone())),
+        None => {
+            for &(w, h) in &options.sizes {
+                let path = dir.path().join(format!("face_{w}x{h}.mp4"));
+                let status = Command::new("ffmpeg")
+                    .args(["-y", "-v", "error", "-i"])
+                    .arg(crate::samples::demo_clip())
+                    .arg("-vf")
+                    .arg(format!("scale=-2:{h},pad={w}:{h}:(ow-iw)/2:0"))
+                    .args(["-c:v", "libx264", "-preset", "veryfast", "-an"])
+                    .arg(&path)
+                    .status()
+                    .context("running the ffmpeg CLI (install ffmpeg)")?;
+                if !status.success() {
+                    bail!("ffmpeg could not scale the demo clip to {w}x{h}");
+                }
+                clips.push((format!("{w}x{h}"), path));
+            }
+        }
+    }
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let mut rows = Vec::new();
+    for (name, path) in clips {
+        let mut ms = [0.0f64; 2];
+        let mut load_ms = 0.0;
+        let mut found = 0;
+        let mut frames = 0;
+        for (k, model) in [MeshModel::Mesh468, MeshModel::Mesh478]
+            .into_iter()
+            .enumerate()
+        {
+            let mut best = f64::MAX;
+            for _ in 0..options.repeat.max(1) {
+                let settings = TrackerSettings {
+                    model,
+                    ..TrackerSettings::default()
+                };
+                let start = Instant::now();
+                FaceTracker::new(settings)?;
+                load_ms = start.elapsed().as_secs_f64() * 1e3;
+                let start = Instant::now();
+                let t = track_video(&path, settings, &|_, _| {}, &never)?;
+                frames = t.frames.len();
+                let per_frame = start.elapsed().as_secs_f64() * 1e3 - load_ms;
+                best = best.min(per_frame / frames.max(1) as f64);
+                found = t.found();
+            }
+            ms[k] = best;
+        }
+        rows.push(TrackBenchRow {
+            clip: name,
+            frames,
+            ms_468: ms[0],
+            ms_478: ms[1],
+            found,
+            load_ms_478: load_ms,
+        });
+    }
+    Ok(rows)
+}
+
+/// Prints tracking rows as a table.
+pub fn print_tracking(rows: &[TrackBenchRow]) {
+    println!("tracking stage, whole video pass (decode thread + tracking thread), per frame");
+    println!(
+        "{:<14} {:>6} {:>14} {:>14} {:>10} {:>13}",
+        "clip", "frames", "468: ms/frame", "478: ms/frame", "found", "478 load ms"
+    );
+    for r in rows {
+        println!(
+            "{:<14} {:>6} {:>14.2} {:>14.2} {:>10} {:>13.0}",
+            r.clip,
+            r.frames,
+            r.ms_468,
+            r.ms_478,
+            format!("{}/{}", r.found, r.frames),
+            r.load_ms_478
+        );
+    }
+}
+
 /// Writes a testsrc2 + 440 Hz sine clip with the ffmpeg CLI (H.264 + AAC, 30 fps, GOP 60).
 pub fn make_test_clip(path: &Path, width: u32, height: u32, seconds: u32) -> anyhow::Result<()> {
     let status = Command::new("ffmpeg")

@@ -159,6 +159,9 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Bench(options) => {
             let rows = bench::run_media(&options)?;
             bench::print_media(&rows, &options);
+            println!();
+            let rows = bench::run_tracking(&options)?;
+            bench::print_tracking(&rows);
             Ok(())
         }
     }

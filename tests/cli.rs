@@ -171,3 +171,44 @@ fn ctrl_c_stops_cleanly_without_a_half_file() {
     assert!(!out.exists(), "no file under the final name");
     assert!(!partial(dir.path()), "the partial file is removed");
 }
+
+#[test]
+fn landmarks_overlay_keeps_frames_and_audio() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("overlay.mp4");
+    let demo = moodshift::samples::demo_clip();
+    let o = moodshift(&[
+        "landmarks",
+        demo.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--preset",
+        "veryfast",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("face found in 120 of 120 frames"), "{text}");
+    assert_eq!(common::ffprobe_frame_count(&out), 120);
+    let (audio, _) = common::ffprobe_packets(&out, "a", 0);
+    let (original, _) = common::ffprobe_packets(&demo, "a", 0);
+    assert_eq!(audio, original);
+    // The overlay changed the face region and left the corners alone.
+    let mut a = moodshift::media::FrameReader::open(&demo).unwrap();
+    let mut b = moodshift::media::FrameReader::open(&out).unwrap();
+    let (fa, fb) = (a.frame(60).unwrap(), b.frame(60).unwrap());
+    let diff = |x: u32, y: u32| {
+        let (p, q) = (fa.image.get_pixel(x, y), fb.image.get_pixel(x, y));
+        (0..3)
+            .map(|c| (i32::from(p[c]) - i32::from(q[c])).abs())
+            .max()
+            .unwrap()
+    };
+    assert!(diff(5, 470) <= 6, "corner unchanged up to coding noise");
+    let face_changed = (150..330)
+        .step_by(4)
+        .flat_map(|x| (60..260).step_by(4).map(move |y| (x, y)));
+    assert!(
+        face_changed.filter(|&(x, y)| diff(x, y) > 40).count() > 50,
+        "mesh drawn on the face"
+    );
+}

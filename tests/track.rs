@@ -273,3 +273,43 @@ fn several_faces_follow_the_chosen_one() {
         }
     }
 }
+
+#[test]
+fn phone_videos_are_tracked_upright() {
+    // Coded sideways (turned 90° counter-clockwise) with a display matrix that turns it back.
+    let dir = tempfile::tempdir().unwrap();
+    let sideways = dir.path().join("sideways.mp4");
+    let demo = moodshift::samples::demo_clip();
+    common::ffmpeg(&format!(
+        "-i {} -vf transpose=cclock -c:v libx264 -crf 12 -preset veryfast -an {}",
+        demo.display(),
+        sideways.display()
+    ));
+    common::set_mp4_rotation(&sideways, 90);
+    assert_eq!(
+        moodshift::media::probe(&sideways).unwrap().video.rotation,
+        -90.0
+    );
+    let upright = track(&demo, MeshModel::Mesh478);
+    let turned = track(&sideways, MeshModel::Mesh478);
+    assert_eq!(turned.found(), turned.frames.len(), "found on every frame");
+    let h = turned.info.video.height as f32;
+    let mut worst_mean = 0f32;
+    for (a, b) in upright.frames.iter().zip(&turned.frames) {
+        let (a, b) = (a.as_ref().unwrap(), b.as_ref().unwrap());
+        // Coded sideways pixels back to the upright view: (x, y) → (H − y, x).
+        let mean = a
+            .points
+            .iter()
+            .zip(&b.points)
+            .map(|(p, q)| ((h - q[1] - p[0]).powi(2) + (q[0] - p[1]).powi(2)).sqrt())
+            .sum::<f32>()
+            / a.points.len() as f32;
+        worst_mean = worst_mean.max(mean);
+    }
+    eprintln!("sideways vs upright: worst per-frame mean landmark distance {worst_mean:.3} px");
+    assert!(
+        worst_mean < 1.0,
+        "landmarks in coded pixels: {worst_mean} px"
+    );
+}

@@ -165,6 +165,7 @@ pub fn track_video(
     let info = frames.info().clone();
     let total = info.frame_count();
     let mut tracker = FaceTracker::new(settings)?;
+    let turn = DisplayTurn::from_rotation(info.video.rotation);
     let (tx, rx) = std::sync::mpsc::sync_channel(4);
     std::thread::scope(|s| {
         let decode = s.spawn(move || {
@@ -188,10 +189,12 @@ pub fn track_video(
                     break;
                 }
             };
-            match tracker.track(&frame.image) {
+            let upright = turn.upright(&frame.image);
+            match tracker.track(upright.as_ref().unwrap_or(&frame.image)) {
                 Ok(face) => {
                     if let Some(slot) = out.get_mut(frame.index) {
-                        *slot = face;
+                        *slot = face
+                            .map(|f| turn.to_coded(f, frame.image.width(), frame.image.height()));
                     }
                 }
                 Err(e) => {
@@ -325,6 +328,67 @@ impl FaceTracker {
         let mut by_size: Vec<&Detection> = detections.iter().collect();
         by_size.sort_by(|a, b| b.area().total_cmp(&a.area()));
         by_size.get(self.settings.face_index).map(|d| **d)
+    }
+}
+
+/// The quarter turn a player applies to show coded frames upright (from the display matrix).
+/// The face detector expects upright faces, so phone videos are tracked upright and the
+/// landmarks mapped back into coded-frame pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DisplayTurn {
+    /// Shown as coded.
+    None,
+    /// Turned 90° clockwise.
+    Clockwise,
+    /// Turned 180°.
+    Half,
+    /// Turned 90° counter-clockwise.
+    CounterClockwise,
+}
+
+impl DisplayTurn {
+    /// From FFmpeg's display-matrix rotation (degrees counter-clockwise); the nearest quarter.
+    pub fn from_rotation(rotation: f64) -> Self {
+        // FFmpeg's autorotate turns the picture by −rotation.
+        match (-rotation / 90.0).round().rem_euclid(4.0) as i32 {
+            1 => DisplayTurn::Clockwise,
+            2 => DisplayTurn::Half,
+            3 => DisplayTurn::CounterClockwise,
+            _ => DisplayTurn::None,
+        }
+    }
+
+    /// The frame as a viewer sees it (`None` when no turn is needed).
+    pub fn upright(self, image: &RgbImage) -> Option<RgbImage> {
+        match self {
+            DisplayTurn::None => None,
+            DisplayTurn::Clockwise => Some(image::imageops::rotate90(image)),
+            DisplayTurn::Half => Some(image::imageops::rotate180(image)),
+            DisplayTurn::CounterClockwise => Some(image::imageops::rotate270(image)),
+        }
+    }
+
+    /// Maps landmarks found in the upright picture back to the coded `width` × `height` frame.
+    pub fn to_coded(self, mut face: FaceLandmarks, width: u32, height: u32) -> FaceLandmarks {
+        let (w, h) = (width as f32, height as f32);
+        let (map, turn): (Box<dyn Fn(f32, f32) -> (f32, f32)>, f32) = match self {
+            DisplayTurn::None => return face,
+            DisplayTurn::Clockwise => (
+                Box::new(move |x, y| (y, h - x)),
+                -std::f32::consts::FRAC_PI_2,
+            ),
+            DisplayTurn::Half => (Box::new(move |x, y| (w - x, h - y)), std::f32::consts::PI),
+            DisplayTurn::CounterClockwise => (
+                Box::new(move |x, y| (w - y, x)),
+                std::f32::consts::FRAC_PI_2,
+            ),
+        };
+        for p in &mut face.points {
+            (p[0], p[1]) = map(p[0], p[1]);
+        }
+        (face.roi.cx, face.roi.cy) = map(face.roi.cx, face.roi.cy);
+        face.roi.rotation = normalize_radians(face.roi.rotation + turn);
+        face
     }
 }
 
