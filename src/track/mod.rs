@@ -368,25 +368,30 @@ impl DisplayTurn {
         }
     }
 
+    /// Maps a point of the upright picture back into the coded `w` × `h` frame.
+    fn coded_point(self, x: f32, y: f32, w: f32, h: f32) -> (f32, f32) {
+        match self {
+            DisplayTurn::None => (x, y),
+            DisplayTurn::Clockwise => (y, h - x),
+            DisplayTurn::Half => (w - x, h - y),
+            DisplayTurn::CounterClockwise => (w - y, x),
+        }
+    }
+
     /// Maps landmarks found in the upright picture back to the coded `width` × `height` frame.
     pub fn to_coded(self, mut face: FaceLandmarks, width: u32, height: u32) -> FaceLandmarks {
+        use std::f32::consts::{FRAC_PI_2, PI};
         let (w, h) = (width as f32, height as f32);
-        let (map, turn): (Box<dyn Fn(f32, f32) -> (f32, f32)>, f32) = match self {
-            DisplayTurn::None => return face,
-            DisplayTurn::Clockwise => (
-                Box::new(move |x, y| (y, h - x)),
-                -std::f32::consts::FRAC_PI_2,
-            ),
-            DisplayTurn::Half => (Box::new(move |x, y| (w - x, h - y)), std::f32::consts::PI),
-            DisplayTurn::CounterClockwise => (
-                Box::new(move |x, y| (w - y, x)),
-                std::f32::consts::FRAC_PI_2,
-            ),
-        };
         for p in &mut face.points {
-            (p[0], p[1]) = map(p[0], p[1]);
+            (p[0], p[1]) = self.coded_point(p[0], p[1], w, h);
         }
-        (face.roi.cx, face.roi.cy) = map(face.roi.cx, face.roi.cy);
+        (face.roi.cx, face.roi.cy) = self.coded_point(face.roi.cx, face.roi.cy, w, h);
+        let turn = match self {
+            DisplayTurn::None => 0.0,
+            DisplayTurn::Clockwise => -FRAC_PI_2,
+            DisplayTurn::Half => PI,
+            DisplayTurn::CounterClockwise => FRAC_PI_2,
+        };
         face.roi.rotation = normalize_radians(face.roi.rotation + turn);
         face
     }
