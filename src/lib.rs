@@ -5,6 +5,7 @@
 //! The media and tracking stages exist so far (see `docs/ARCHITECTURE.md`).
 
 pub mod bench;
+pub mod face;
 pub mod media;
 pub mod samples;
 pub mod track;

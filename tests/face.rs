@@ -1,0 +1,102 @@
+//! The canonical face mesh and its template.
+
+use std::collections::BTreeSet;
+
+use moodshift::face::topology::{self, FACE_OVAL, JAW_LINE, LIP_KEY_VERTICES};
+use moodshift::face::{CanonicalMesh, Template, canonical};
+
+#[test]
+fn bundled_mesh_is_the_recorded_file() {
+    assert_eq!(
+        moodshift::track::asset_sha256(canonical::BINARYPB),
+        canonical::BINARYPB_SHA256
+    );
+    let mesh = CanonicalMesh::bundled();
+    assert_eq!(mesh.positions.len(), 468);
+    assert_eq!(mesh.uvs.len(), 468);
+    assert_eq!(mesh.triangles.len(), 898);
+    assert_eq!(mesh.procrustes_basis.len(), 33);
+    // Spot checks against the published table (weights rounded to 4 decimals).
+    let weight = |id: usize| mesh.procrustes_basis.iter().find(|b| b.0 == id).unwrap().1;
+    for (id, w) in [
+        (4, 0.0709),
+        (129, 0.1206),
+        (358, 0.1206),
+        (33, 0.0587),
+        (425, 0.0473),
+    ] {
+        assert!(
+            (weight(id) - w).abs() < 6e-5,
+            "basis weight of {id}: {}",
+            weight(id)
+        );
+    }
+    assert!(
+        mesh.uvs
+            .iter()
+            .all(|uv| (0.0..=1.0).contains(&uv[0]) && (0.0..=1.0).contains(&uv[1]))
+    );
+}
+
+#[test]
+fn geometry_conventions() {
+    let p = CanonicalMesh::bundled().positions;
+    // cm, y up, z toward the camera, +x the subject's left.
+    assert!((p[1][2] - 7.48).abs() < 0.01, "nose tip z {}", p[1][2]);
+    assert!((p[263][0] - 4.45).abs() < 0.01 && (p[33][0] + 4.45).abs() < 0.01);
+    assert!(p[10][1] > p[152][1], "forehead above chin");
+    let front = (0..468)
+        .max_by(|&a, &b| p[a][2].total_cmp(&p[b][2]))
+        .unwrap();
+    assert_eq!(front, 4, "most forward vertex");
+    // The neutral has parted lips: 13–14 about 5.8 mm apart.
+    let gap = (p[13][1] - p[14][1]).abs();
+    assert!((gap - 0.58).abs() < 0.05, "lip gap {gap} cm");
+}
+
+#[test]
+fn openings_are_cut() {
+    let t = Template::bundled();
+    assert_eq!(
+        t.triangles.len(),
+        852,
+        "46 triangles over the mouth and eyes removed"
+    );
+    let loops = t.boundary_loops();
+    let mut sizes: Vec<usize> = loops.iter().map(Vec::len).collect();
+    sizes.sort_unstable();
+    assert_eq!(sizes, vec![16, 16, 20, 36]);
+    let as_set = |v: &[usize]| v.iter().copied().collect::<BTreeSet<usize>>();
+    let sets: Vec<BTreeSet<usize>> = loops.iter().map(|l| as_set(l)).collect();
+    assert!(
+        sets.contains(&as_set(&FACE_OVAL)),
+        "outer boundary is the face oval"
+    );
+    assert!(sets.contains(&topology::inner_lip_ring()), "mouth opening");
+    assert!(sets.contains(&topology::eye_ring(true)) && sets.contains(&topology::eye_ring(false)));
+}
+
+#[test]
+fn named_sets_are_consistent() {
+    let t = Template::bundled();
+    let p = &t.mesh.positions;
+    let oval = FACE_OVAL.iter().copied().collect::<BTreeSet<_>>();
+    assert!(
+        JAW_LINE.iter().all(|v| oval.contains(v)),
+        "jaw line lies on the contour"
+    );
+    // Key lip vertices on the midline, ordered top to bottom.
+    for &v in &LIP_KEY_VERTICES {
+        assert!(p[v][0].abs() < 1e-3, "vertex {v} on the midline");
+    }
+    assert!(LIP_KEY_VERTICES.windows(2).all(|w| p[w[0]][1] > p[w[1]][1]));
+    // Eye regions: around each eye, on its own side, disjoint.
+    let (left, right) = (t.eye_region(true), t.eye_region(false));
+    assert!(left.is_disjoint(&right));
+    assert!(left.iter().all(|&v| p[v][0] > 0.0) && right.iter().all(|&v| p[v][0] < 0.0));
+    assert!(
+        left.len() > 30 && left.len() < 90,
+        "left eye region of {} vertices",
+        left.len()
+    );
+}
