@@ -145,7 +145,7 @@ impl CanonicalMesh {
                 (_, wire) => top.skip(wire)?,
             }
         }
-        if floats.len() % 5 != 0 || indices.len() % 3 != 0 {
+        if !floats.len().is_multiple_of(5) || !indices.len().is_multiple_of(3) {
             return Err("vertex or index buffer of the wrong length".into());
         }
         let n = floats.len() / 5;
