@@ -100,3 +100,45 @@ fn named_sets_are_consistent() {
         left.len()
     );
 }
+
+#[test]
+fn blendshape_network_matches_the_tflite_runtime() {
+    use moodshift::face::blendshapes::{self, BlendshapeNet};
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/fixtures/blendshapes_reference.json"),
+    )
+    .unwrap();
+    let reference: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let subset: Vec<usize> = reference["subset"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap() as usize)
+        .collect();
+    assert_eq!(subset, blendshapes::SUBSET.to_vec());
+    let net = BlendshapeNet::load().unwrap();
+    for name in ["astronaut", "astronaut_rot28"] {
+        let r = &reference[name];
+        let pts: Vec<[f32; 2]> = r["points"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| [p[0].as_f64().unwrap() as f32, p[1].as_f64().unwrap() as f32])
+            .collect();
+        let points: [[f32; 2]; 146] = pts.try_into().unwrap();
+        let ours = net.scores(&points).unwrap();
+        let max = ours
+            .iter()
+            .zip(r["scores"].as_array().unwrap())
+            .map(|(a, b)| (a - b.as_f64().unwrap() as f32).abs())
+            .fold(0f32, f32::max);
+        assert!(max < 1e-4, "{name}: max score difference {max}");
+        // The astronaut smiles.
+        let smile = |n: &str| ours[blendshapes::NAMES.iter().position(|x| *x == n).unwrap()];
+        assert!(
+            smile("mouthSmileLeft") > 0.8 && smile("mouthSmileRight") > 0.8,
+            "{name}"
+        );
+    }
+}

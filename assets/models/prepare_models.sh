@@ -31,5 +31,5 @@ for m in face_detection_short_range face_landmark face_landmark_with_attention; 
     >"$m.log" 2>&1) || { cat "$work/$m.log"; exit 1; }
   cp "$work/$m.onnx" "$here/$m.onnx"
 done
-sha256sum face_detection_short_range.onnx face_landmark.onnx face_landmark_with_attention.onnx > SHA256SUMS
+sha256sum ./*.onnx | sed "s|  ./|  |" > SHA256SUMS
 cat SHA256SUMS

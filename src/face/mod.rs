@@ -1,6 +1,7 @@
 //! The face model: MediaPipe's canonical face mesh (468 vertices, vertex id = landmark id) and its
 //! named vertex sets. The ARKit-named blendshape rig built on it is the next step (issue 4).
 
+pub mod blendshapes;
 pub mod canonical;
 pub mod topology;
 
