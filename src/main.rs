@@ -63,6 +63,12 @@ enum Command {
         #[command(flatten)]
         encode: EncodeArgs,
     },
+    /// Check the generated blendshape rig with MediaPipe's blendshape network.
+    Rig {
+        /// Also print the full response table (every output's rise for every shape) as Markdown.
+        #[arg(long)]
+        table: bool,
+    },
     /// Run the pipeline on the bundled sample and write out/demo.mp4.
     Demo {
         /// Where to write the result.
@@ -140,6 +146,7 @@ fn run(command: Command) -> anyhow::Result<()> {
             face,
             encode,
         } => run_landmarks(&input, &output, model, face, &encode),
+        Command::Rig { table } => run_rig(table),
         Command::Demo { output } => {
             let sample = moodshift::samples::demo_clip();
             if !sample.exists() {
@@ -248,6 +255,49 @@ fn run_landmarks(
         100.0 * track.found() as f64 / total.max(1) as f64,
         track.detections()
     );
+    Ok(())
+}
+
+fn run_rig(table: bool) -> anyhow::Result<()> {
+    use moodshift::face::{Template, blendshapes::BlendshapeNet, check, rig};
+    let rig = rig::Rig::canonical(&Template::bundled());
+    let net = BlendshapeNet::load().map_err(anyhow::Error::msg)?;
+    let rows = check::response_table(&net, &rig).map_err(anyhow::Error::msg)?;
+    println!(
+        "| shape | own score 0 → 1 | own rise | largest rise | recognised | monotonic | max move cm |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for r in &rows {
+        let curve: Vec<String> = r.own_curve.iter().map(|v| format!("{v:.2}")).collect();
+        println!(
+            "| {} | {} | {:+.2} | {} {:+.2} | {} | {} | {:.2} |",
+            rig::ARKIT[r.shape],
+            curve.join(" "),
+            r.rise[r.shape],
+            rig::ARKIT[r.top()],
+            r.rise[r.top()],
+            if r.recognised() { "yes" } else { "no" },
+            if r.monotonic() { "yes" } else { "no" },
+            r.magnitude
+        );
+    }
+    let ok = rows
+        .iter()
+        .filter(|r| r.recognised() && r.monotonic())
+        .count();
+    println!(
+        "\n{ok} of {} geometric shapes recognised and monotonic",
+        rows.len()
+    );
+    if table {
+        let names: Vec<&str> = rig::ARKIT[..51].to_vec();
+        println!("\n| shape \\ output | {} |", names.join(" | "));
+        println!("|---|{}", "---|".repeat(names.len()));
+        for r in &rows {
+            let cells: Vec<String> = (0..51).map(|i| format!("{:+.2}", r.rise[i])).collect();
+            println!("| {} | {} |", rig::ARKIT[r.shape], cells.join(" | "));
+        }
+    }
     Ok(())
 }
 

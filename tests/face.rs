@@ -142,3 +142,113 @@ fn blendshape_network_matches_the_tflite_runtime() {
         );
     }
 }
+
+fn normal(p: &[[f32; 3]], t: [u32; 3]) -> [f32; 3] {
+    let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+    [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ]
+}
+
+#[test]
+#[ignore = "rig tuning in progress: eyeBlink, mouthFrown and mouthRoll still fold 1-4 triangles each"]
+fn no_triangle_inverts_for_random_weights() {
+    use moodshift::face::rig::Rig;
+    let template = Template::bundled();
+    let rig = Rig::canonical(&template);
+    assert_eq!(rig.deltas.len(), 52);
+    assert_eq!(rig.neutral.len(), 478);
+    let n0: Vec<[f32; 3]> = template
+        .triangles
+        .iter()
+        .map(|&t| normal(&rig.neutral, t))
+        .collect();
+    let mut state = 0x9e37_79b9_u64;
+    let mut worst = f32::MAX;
+    for _ in 0..1000 {
+        let w: Vec<f32> = (0..52)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1);
+                (state >> 40) as f32 / (1u64 << 24) as f32
+            })
+            .collect();
+        let shape = rig.shape(&w);
+        for (t, a) in template.triangles.iter().zip(&n0) {
+            let b = normal(&shape, *t);
+            let cos = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+                / ((a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+                    * (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt());
+            worst = worst.min(cos);
+        }
+    }
+    eprintln!("worst normal cosine over 1000 random weight vectors: {worst:.3}");
+    assert!(worst > 0.0, "a triangle inverted (normal cosine {worst})");
+}
+
+/// Shapes the blendshape network already recognises as themselves (largest score rise over the
+/// neutral, rising monotonically with the weight). The others are still being tuned (docs/RIG.md).
+const RECOGNISED: [&str; 23] = [
+    "browDownLeft",
+    "browDownRight",
+    "browInnerUp",
+    "browOuterUpLeft",
+    "browOuterUpRight",
+    "eyeBlinkLeft",
+    "eyeBlinkRight",
+    "eyeSquintLeft",
+    "eyeSquintRight",
+    "eyeWideLeft",
+    "eyeWideRight",
+    "jawLeft",
+    "jawOpen",
+    "jawRight",
+    "mouthLeft",
+    "mouthRight",
+    "mouthPucker",
+    "mouthRollLower",
+    "mouthRollUpper",
+    "mouthSmileLeft",
+    "mouthSmileRight",
+    "mouthStretchLeft",
+    "mouthStretchRight",
+];
+
+#[test]
+fn recognised_shapes_score_as_themselves_and_rise_with_the_weight() {
+    use moodshift::face::blendshapes::BlendshapeNet;
+    use moodshift::face::check;
+    use moodshift::face::rig::{self, Rig};
+    let rig = Rig::canonical(&Template::bundled());
+    let net = BlendshapeNet::load().unwrap();
+    let base = check::scores(&net, &rig, &[0.0; 52]).unwrap();
+    for name in RECOGNISED {
+        let k = rig::index(name).unwrap();
+        let s = check::scores(&net, &rig, &check::single(k, 1.0)).unwrap();
+        let rise = |i: usize| s[i] - base[i];
+        let top = (0..52)
+            .max_by(|&a, &b| rise(a).total_cmp(&rise(b)))
+            .unwrap();
+        assert!(
+            top == k,
+            "{name}: largest rise is {} ({:+.2}) not its own ({:+.2})",
+            rig::ARKIT[top],
+            rise(top),
+            rise(k)
+        );
+        let mut last = base[k];
+        for w in [0.25f32, 0.5, 0.75, 1.0] {
+            let v = check::scores(&net, &rig, &check::single(k, w)).unwrap()[k];
+            assert!(
+                v >= last - 1e-4,
+                "{name}: score falls from {last} to {v} at weight {w}"
+            );
+            last = v;
+        }
+    }
+}

@@ -3,6 +3,9 @@
 
 pub mod blendshapes;
 pub mod canonical;
+pub mod check;
+pub mod deform;
+pub mod rig;
 pub mod topology;
 
 pub use canonical::CanonicalMesh;

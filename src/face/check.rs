@@ -1,0 +1,100 @@
+//! Checking the rig with MediaPipe's blendshape network: each shape rendered as landmarks of a
+//! frontal view and scored.
+
+use super::blendshapes::{self, BlendshapeNet};
+use super::rig::{ARKIT, Rig};
+
+/// Focal length (px), face distance (cm) and image size (px) of the frontal check camera.
+const FOCAL: f32 = 700.0;
+const DISTANCE: f32 = 30.0;
+const IMAGE: f32 = 512.0;
+
+/// Projects rig points (cm, y up, z toward the camera) into pixels of a frontal camera.
+pub fn frontal_pixels(points: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    points
+        .iter()
+        .map(|p| {
+            let depth = DISTANCE - p[2];
+            [
+                IMAGE / 2.0 + FOCAL * p[0] / depth,
+                IMAGE / 2.0 - FOCAL * p[1] / depth,
+                -p[2],
+            ]
+        })
+        .collect()
+}
+
+/// The network's 52 outputs for a rig weight vector, re-indexed to [`ARKIT`] (tongueOut, which the
+/// network lacks, reads 0).
+pub fn scores(net: &BlendshapeNet, rig: &Rig, weights: &[f32]) -> Result<[f32; 52], String> {
+    let raw = net.scores_for_landmarks(&frontal_pixels(&rig.shape(weights)))?;
+    Ok(std::array::from_fn(|k| {
+        blendshapes::NAMES
+            .iter()
+            .position(|n| *n == ARKIT[k])
+            .map_or(0.0, |i| raw[i])
+    }))
+}
+
+/// One weight vector with shape `k` at `w`, all others 0.
+pub fn single(k: usize, w: f32) -> [f32; 52] {
+    let mut v = [0f32; 52];
+    v[k] = w;
+    v
+}
+
+/// One row of the rig check: a shape at weight 1 against the neutral.
+#[derive(Clone, Debug)]
+pub struct ShapeResponse {
+    /// Blendshape index in [`ARKIT`].
+    pub shape: usize,
+    /// Rise of every network output over the neutral's (re-indexed to [`ARKIT`]).
+    pub rise: [f32; 52],
+    /// The shape's own score at weights 0, 0.25, 0.5, 0.75 and 1.
+    pub own_curve: [f32; 5],
+    /// Largest displacement, cm.
+    pub magnitude: f32,
+}
+
+impl ShapeResponse {
+    /// The output with the largest rise.
+    pub fn top(&self) -> usize {
+        (0..52)
+            .max_by(|&a, &b| self.rise[a].total_cmp(&self.rise[b]))
+            .unwrap_or(0)
+    }
+
+    /// Whether the shape reads as itself: its own rise is the largest.
+    pub fn recognised(&self) -> bool {
+        self.top() == self.shape
+    }
+
+    /// Whether its own score never falls as the weight rises.
+    pub fn monotonic(&self) -> bool {
+        self.own_curve.windows(2).all(|w| w[1] >= w[0] - 1e-4)
+    }
+}
+
+/// Scores every geometric shape of the rig.
+pub fn response_table(net: &BlendshapeNet, rig: &Rig) -> Result<Vec<ShapeResponse>, String> {
+    let base = scores(net, rig, &[0.0; 52])?;
+    let mut rows = Vec::new();
+    for k in 0..52 {
+        if super::rig::NO_GEOMETRY.contains(&ARKIT[k]) {
+            continue;
+        }
+        let at_one = scores(net, rig, &single(k, 1.0))?;
+        let mut own_curve = [base[k]; 5];
+        for (i, w) in [0.25f32, 0.5, 0.75].iter().enumerate() {
+            own_curve[i + 1] = scores(net, rig, &single(k, *w))?[k];
+        }
+        own_curve[4] = at_one[k];
+        rows.push(ShapeResponse {
+            shape: k,
+            rise: std::array::from_fn(|i| at_one[i] - base[i]),
+            own_curve,
+            magnitude: rig.magnitude(k),
+        });
+    }
+    Ok(rows)
+}
