@@ -155,7 +155,7 @@ fn normal(p: &[[f32; 3]], t: [u32; 3]) -> [f32; 3] {
 }
 
 #[test]
-#[ignore = "rig tuning in progress: eyeBlink, mouthFrown and mouthRoll still fold 1-4 triangles each"]
+#[ignore = "rig tuning in progress: single shapes and all-ones no longer fold, but random mixes of the mouth-corner shapes still flip a corner triangle (worst normal cosine -0.15)"]
 fn no_triangle_inverts_for_random_weights() {
     use moodshift::face::rig::Rig;
     let template = Template::bundled();
@@ -251,4 +251,28 @@ fn recognised_shapes_score_as_themselves_and_rise_with_the_weight() {
             last = v;
         }
     }
+}
+
+#[test]
+fn single_shapes_and_all_shapes_at_once_keep_every_triangle() {
+    use moodshift::face::rig::{ARKIT, Rig};
+    let template = Template::bundled();
+    let rig = Rig::canonical(&template);
+    let flipped = |w: &[f32]| {
+        let shape = rig.shape(w);
+        template
+            .triangles
+            .iter()
+            .filter(|&&t| {
+                let (a, b) = (normal(&rig.neutral, t), normal(&shape, t));
+                a[0] * b[0] + a[1] * b[1] + a[2] * b[2] <= 0.0
+            })
+            .count()
+    };
+    for k in 0..52 {
+        let mut w = [0f32; 52];
+        w[k] = 1.0;
+        assert_eq!(flipped(&w), 0, "{} folds triangles", ARKIT[k]);
+    }
+    assert_eq!(flipped(&[1.0; 52]), 0, "all shapes at once");
 }

@@ -224,16 +224,19 @@ fn lids(
         (topology::RIGHT_EYE_UPPER, topology::RIGHT_EYE_LOWER)
     };
     let p = &d.positions;
+    let n = up.len();
     let mut out = Vec::new();
-    for k in 0..up.len() {
+    for k in 0..n {
         let (u, l) = (up[k], low[k]);
         if u == l {
             out.push((u, v(0.0, 0.0, 0.0)));
             continue;
         }
+        // Lids next to the corners move half as far, so the thin corner triangles do not fold.
+        let taper = (k.min(n - 1 - k) as f64 / 2.0).min(1.0);
         let gap = p[l] - p[u];
-        out.push((u, gap * upper_to_lower));
-        out.push((l, -gap * lower_to_upper));
+        out.push((u, gap * upper_to_lower * taper));
+        out.push((l, -gap * lower_to_upper * taper));
     }
     out
 }
@@ -358,9 +361,11 @@ fn build_shape(name: &str, d: &Deformer) -> Vec<Vector3<f64>> {
         }
         "mouthFrownLeft" | "mouthFrownRight" => {
             let h = for_side(vec![
-                (291, v(0.05, -0.5, 0.0)),
-                (409, v(0.0, -0.25, 0.0)),
-                (375, v(0.0, -0.2, 0.0)),
+                (291, v(0.05, -0.45, 0.0)),
+                (409, v(0.0, -0.2, 0.0)),
+                (375, v(0.0, -0.35, 0.0)),
+                (321, v(0.0, -0.2, 0.0)),
+                (287, v(0.0, -0.4, 0.0)),
             ]);
             d.biharmonic(&handles(&h), &face_anchor(&[61]), 3.5)
         }
@@ -381,11 +386,13 @@ fn build_shape(name: &str, d: &Deformer) -> Vec<Vector3<f64>> {
             };
             let p = &d.positions;
             let mut h = Vec::new();
-            for (&o, &i) in outer.iter().zip(inner.iter()).skip(1).take(9) {
-                // The outer edge rolls onto the inner one and back into the mouth.
+            for (k, (&o, &i)) in outer.iter().zip(inner.iter()).enumerate().skip(1).take(9) {
+                // The outer edge rolls onto the inner one and back into the mouth; next to the
+                // corners only a little, so the corner triangles do not fold.
+                let taper = if k == 1 || k == 9 { 0.3 } else { 1.0 };
                 let to_inner = p[i] - p[o];
-                h.push((o, to_inner * 0.8 + v(0.0, 0.0, -0.25)));
-                h.push((i, v(0.0, 0.0, -0.3)));
+                h.push((o, (to_inner * 0.25 + v(0.0, 0.0, -0.35)) * taper));
+                h.push((i, v(0.0, 0.0, -0.15) * taper));
             }
             d.biharmonic(&handles(&h), &face_anchor(&[61, 291]), 2.5)
         }
@@ -439,7 +446,8 @@ fn build_shape(name: &str, d: &Deformer) -> Vec<Vector3<f64>> {
                 .map(|&i| (i, v(-0.1, -0.45, 0.05)))
                 .collect();
             let h = for_side(brow);
-            d.biharmonic(&handles(&h), &[], 3.0)
+            let lids: Vec<usize> = topology::eye_ring(left).into_iter().collect();
+            d.biharmonic(&handles(&h), &lids, 3.0)
         }
         "browInnerUp" => {
             let h: Vec<(usize, Vector3<f64>)> = [55, 65, 107, 66, 285, 295, 336, 296]
