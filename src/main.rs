@@ -68,6 +68,12 @@ enum Command {
         /// Also print the full response table (every output's rise for every shape) as Markdown.
         #[arg(long)]
         table: bool,
+        /// Write a contact sheet of every shape (weights 0.5 and 1, front and ¾ view) as PNG.
+        #[arg(long)]
+        sheet: Option<PathBuf>,
+        /// Replace the sheet file when it exists.
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Run the pipeline on the bundled sample and write out/demo.mp4.
     Demo {
@@ -146,7 +152,11 @@ fn run(command: Command) -> anyhow::Result<()> {
             face,
             encode,
         } => run_landmarks(&input, &output, model, face, &encode),
-        Command::Rig { table } => run_rig(table),
+        Command::Rig {
+            table,
+            sheet,
+            overwrite,
+        } => run_rig(table, sheet.as_deref(), overwrite),
         Command::Demo { output } => {
             let sample = moodshift::samples::demo_clip();
             if !sample.exists() {
@@ -258,9 +268,25 @@ fn run_landmarks(
     Ok(())
 }
 
-fn run_rig(table: bool) -> anyhow::Result<()> {
+fn run_rig(table: bool, sheet: Option<&Path>, overwrite: bool) -> anyhow::Result<()> {
     use moodshift::face::{Template, blendshapes::BlendshapeNet, check, rig};
-    let rig = rig::Rig::canonical(&Template::bundled());
+    let template = Template::bundled();
+    let rig = rig::Rig::canonical(&template);
+    if let Some(path) = sheet {
+        let out = moodshift::media::OutputFile::create(path, &[], overwrite)?;
+        let (image, names) = moodshift::face::sheet::contact_sheet(&template, &rig);
+        image
+            .save_with_format(out.temp_path(), image::ImageFormat::Png)
+            .with_context(|| format!("writing {}", path.display()))?;
+        out.commit()?;
+        println!(
+            "{}: {} shapes, 4 per row, each as front 0.5 | front 1 | 3/4 0.5 | 3/4 1: {}",
+            path.display(),
+            names.len(),
+            names.join(", ")
+        );
+        return Ok(());
+    }
     let net = BlendshapeNet::load().map_err(anyhow::Error::msg)?;
     let rows = check::response_table(&net, &rig).map_err(anyhow::Error::msg)?;
     println!(

@@ -276,3 +276,35 @@ fn single_shapes_and_all_shapes_at_once_keep_every_triangle() {
     }
     assert_eq!(flipped(&[1.0; 52]), 0, "all shapes at once");
 }
+
+#[test]
+fn contact_sheet_shows_every_shape() {
+    use moodshift::face::rig::Rig;
+    use moodshift::face::sheet::{VIEW, contact_sheet};
+    let template = Template::bundled();
+    let rig = Rig::canonical(&template);
+    let (sheet, names) = contact_sheet(&template, &rig);
+    assert_eq!(names.len(), 44, "neutral and 43 shapes with geometry");
+    assert_eq!(sheet.width(), 4 * (4 * VIEW + 8));
+    // The face covers a good part of a view, and jawOpen at weight 1 differs from the neutral.
+    let cell = |n: usize, view: u32| {
+        let (x, y) = (
+            (n as u32 % 4) * (4 * VIEW + 8) + view * VIEW,
+            (n as u32 / 4) * (VIEW + 8),
+        );
+        image::imageops::crop_imm(&sheet, x, y, VIEW, VIEW).to_image()
+    };
+    let neutral = cell(0, 1);
+    let lit = neutral.pixels().filter(|p| p[0] > 80).count();
+    assert!(
+        lit > (VIEW * VIEW / 3) as usize,
+        "face covers the view ({lit} px)"
+    );
+    let jaw = cell(names.iter().position(|n| *n == "jawOpen").unwrap(), 1);
+    let changed = neutral
+        .pixels()
+        .zip(jaw.pixels())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(changed > 300, "jawOpen changes {changed} px");
+}

@@ -6,6 +6,7 @@ pub mod canonical;
 pub mod check;
 pub mod deform;
 pub mod rig;
+pub mod sheet;
 pub mod topology;
 
 pub use canonical::CanonicalMesh;
