@@ -308,3 +308,68 @@ fn contact_sheet_shows_every_shape() {
         .count();
     assert!(changed > 300, "jawOpen changes {changed} px");
 }
+
+/// A synthetic subject: larger, taller, wider jaw, narrower forehead, longer nose.
+fn synthetic_subject(mesh: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    let tip = mesh[1];
+    mesh.iter()
+        .map(|p| {
+            let mut q = [p[0] * 1.08, p[1] * 1.08 * 1.06, p[2] * 1.08];
+            if p[1] < -4.0 {
+                q[0] *= 1.0 + 0.1 * ((-4.0 - p[1]) / 5.0).min(1.0);
+            }
+            if p[1] > 4.0 {
+                q[0] *= 1.0 - 0.08 * ((p[1] - 4.0) / 4.0).min(1.0);
+            }
+            let d = ((p[0] - tip[0]).powi(2) + (p[1] - tip[1]).powi(2)).sqrt();
+            q[2] += 0.6 * (1.0 - d / 2.5).max(0.0);
+            q
+        })
+        .collect()
+}
+
+#[test]
+fn deformation_transfer_distorts_less_than_copying_deltas() {
+    use moodshift::face::rig::{self, Rig};
+    use moodshift::face::transfer::{strain_error, transfer};
+    let template = Template::bundled();
+    let generic = Rig::canonical(&template);
+    let subject = synthetic_subject(&template.mesh.positions);
+    let adapted = transfer(&template, &generic, &subject);
+    assert_eq!(adapted.deltas.len(), 52);
+    for name in [
+        "jawOpen",
+        "mouthSmileLeft",
+        "mouthPucker",
+        "browInnerUp",
+        "eyeBlinkLeft",
+    ] {
+        let k = rig::index(name).unwrap();
+        let mut w = [0f32; 52];
+        w[k] = 1.0;
+        let source = generic.shape(&w);
+        let copied: Vec<[f32; 3]> = subject
+            .iter()
+            .zip(&generic.deltas[k])
+            .map(|(p, d)| [p[0] + d[0], p[1] + d[1], p[2] + d[2]])
+            .collect();
+        let moved = adapted.shape(&w);
+        let naive = strain_error(&template, &generic.neutral, &source, &subject, &copied);
+        let dt = strain_error(
+            &template,
+            &generic.neutral,
+            &source,
+            &adapted.neutral,
+            &moved,
+        );
+        eprintln!("{name}: strain error naive {naive:.4}, transfer {dt:.4}");
+        assert!(dt < naive, "{name}: transfer {dt} vs copy {naive}");
+    }
+    // Shapes without geometry stay without geometry.
+    let look = rig::index("eyeLookUpLeft").unwrap();
+    assert!(
+        adapted.magnitude(look) < 1e-3,
+        "{}",
+        adapted.magnitude(look)
+    );
+}

@@ -8,6 +8,7 @@ pub mod deform;
 pub mod rig;
 pub mod sheet;
 pub mod topology;
+pub mod transfer;
 
 pub use canonical::CanonicalMesh;
 pub use topology::Template;
