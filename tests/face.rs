@@ -373,3 +373,53 @@ fn deformation_transfer_distorts_less_than_copying_deltas() {
         adapted.magnitude(look)
     );
 }
+
+#[test]
+fn subject_neutral_from_a_real_clip_fits_it_better_than_the_canonical_face() {
+    use moodshift::face::identity::{align, estimate_neutral, model_frame};
+    use moodshift::track::{self, TrackerSettings};
+    use nalgebra::Vector3;
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let clip = moodshift::samples::carphone();
+    let tracked =
+        track::track_video(&clip, TrackerSettings::default(), &|_, _| {}, &never).unwrap();
+    let frames: Vec<&[[f32; 3]]> = tracked
+        .frames
+        .iter()
+        .flatten()
+        .map(|f| f.points.as_slice())
+        .collect();
+    let canonical = CanonicalMesh::bundled();
+    let estimate = estimate_neutral(&frames, &canonical).unwrap();
+    assert_eq!(estimate.frames_seen, 120);
+    assert_eq!(estimate.frames_used, 30);
+    let to_v = |p: &[[f32; 3]]| -> Vec<Vector3<f64>> {
+        p.iter()
+            .map(|q| Vector3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2])))
+            .collect()
+    };
+    let (subject, generic) = (to_v(&estimate.neutral), to_v(&canonical.positions));
+    // Mean landmark distance (cm) of every frame, aligned by the rigid basis, to each neutral.
+    let fit = |neutral: &[Vector3<f64>]| {
+        let mut total = 0.0;
+        for f in &frames {
+            let pts = model_frame(&f[..468]);
+            let sim = align(&pts, neutral, &canonical.procrustes_basis);
+            total += pts
+                .iter()
+                .zip(neutral)
+                .map(|(p, q)| (sim.apply(*p) - q).norm())
+                .sum::<f64>()
+                / 468.0;
+        }
+        total / frames.len() as f64
+    };
+    let (with_subject, with_canonical) = (fit(&subject), fit(&generic));
+    eprintln!(
+        "mean landmark distance: subject neutral {with_subject:.3} cm, canonical {with_canonical:.3} cm"
+    );
+    assert!(
+        with_subject < 0.8 * with_canonical,
+        "{with_subject} vs {with_canonical}"
+    );
+}

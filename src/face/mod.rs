@@ -5,6 +5,7 @@ pub mod blendshapes;
 pub mod canonical;
 pub mod check;
 pub mod deform;
+pub mod identity;
 pub mod rig;
 pub mod sheet;
 pub mod topology;

@@ -77,6 +77,11 @@ impl Rig {
             .fold(0.0, f32::max)
     }
 
+    /// The generic rig adapted to a subject's neutral (468 vertices, cm) by deformation transfer.
+    pub fn for_subject(template: &Template, subject: &[[f32; 3]]) -> Self {
+        super::transfer::transfer(template, &Self::canonical(template), subject)
+    }
+
     /// Builds the rig on the canonical template.
     pub fn canonical(template: &Template) -> Self {
         let mesh: Vec<[f32; 3]> = template.mesh.positions.clone();
