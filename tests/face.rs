@@ -155,7 +155,6 @@ fn normal(p: &[[f32; 3]], t: [u32; 3]) -> [f32; 3] {
 }
 
 #[test]
-#[ignore = "rig tuning in progress: single shapes and all-ones no longer fold, but random mixes of the mouth-corner shapes still flip a corner triangle (worst normal cosine -0.15)"]
 fn no_triangle_inverts_for_random_weights() {
     use moodshift::face::rig::Rig;
     let template = Template::bundled();

@@ -375,11 +375,11 @@ fn build_shape(name: &str, d: &Deformer) -> Vec<Vector3<f64>> {
             d.biharmonic(&handles(&h), &face_anchor(&[61]), 3.5)
         }
         "mouthDimpleLeft" | "mouthDimpleRight" => {
-            let h = for_side(vec![(291, v(0.4, 0.05, -0.45))]);
+            let h = for_side(vec![(291, v(0.15, 0.05, -0.5))]);
             d.biharmonic(&handles(&h), &face_anchor(&[61]), 3.5)
         }
         "mouthStretchLeft" | "mouthStretchRight" => {
-            let h = for_side(vec![(291, v(0.55, -0.15, -0.1))]);
+            let h = for_side(vec![(291, v(0.45, -0.15, -0.1))]);
             d.biharmonic(&handles(&h), &face_anchor(&[61]), 3.5)
         }
         "mouthRollLower" | "mouthRollUpper" => {
@@ -427,11 +427,19 @@ fn build_shape(name: &str, d: &Deformer) -> Vec<Vector3<f64>> {
             d.biharmonic(&handles(&lower_half), &face_anchor(&[]), 2.5)
         }
         "mouthLowerDownLeft" | "mouthLowerDownRight" => {
+            // The lip on that side drops most, the midline half as much, the corner stays.
             let h: Vec<(usize, Vector3<f64>)> = topology::INNER_LIP_LOWER
                 .iter()
                 .chain(&topology::OUTER_LIP_LOWER)
-                .filter(|&&i| d.positions[i].x * s > -0.1 && d.positions[i].x * s < 2.3)
-                .map(|&i| (i, v(0.0, -0.45, 0.05)))
+                .filter_map(|&i| {
+                    let x = d.positions[i].x * s;
+                    let f = if x > 2.3 {
+                        return None;
+                    } else {
+                        (0.75 + x / 4.0).clamp(0.0, 1.0)
+                    };
+                    Some((i, v(0.0, -0.6 * f, 0.05 * f)))
+                })
                 .collect();
             d.biharmonic(&handles(&h), &face_anchor(&[]), 3.0)
         }
@@ -439,8 +447,15 @@ fn build_shape(name: &str, d: &Deformer) -> Vec<Vector3<f64>> {
             let h: Vec<(usize, Vector3<f64>)> = topology::INNER_LIP_UPPER
                 .iter()
                 .chain(&topology::OUTER_LIP_UPPER)
-                .filter(|&&i| d.positions[i].x * s > -0.1 && d.positions[i].x * s < 2.3)
-                .map(|&i| (i, v(0.0, 0.45, 0.05)))
+                .filter_map(|&i| {
+                    let x = d.positions[i].x * s;
+                    let f = if x > 2.3 {
+                        return None;
+                    } else {
+                        (0.6 + x / 3.0).clamp(0.0, 1.0)
+                    };
+                    Some((i, v(0.0, 0.55 * f, 0.05 * f)))
+                })
                 .collect();
             d.biharmonic(&handles(&h), &face_anchor(&[]), 3.0)
         }
