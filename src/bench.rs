@@ -94,20 +94,31 @@ impl FrameProcessor for RewriteAll {
     }
 }
 
+/// The clips to measure: `options.input`, or one made by `make` per size in `dir`.
+fn bench_clips(
+    options: &BenchOptions,
+    dir: &Path,
+    prefix: &str,
+    make: &dyn Fn(&Path, u32, u32) -> anyhow::Result<()>,
+) -> anyhow::Result<Vec<(String, PathBuf)>> {
+    if let Some(path) = &options.input {
+        return Ok(vec![(path.display().to_string(), path.clone())]);
+    }
+    let mut clips = Vec::new();
+    for &(w, h) in &options.sizes {
+        let path = dir.join(format!("{prefix}_{w}x{h}.mp4"));
+        make(&path, w, h)?;
+        clips.push((format!("{w}x{h}"), path));
+    }
+    Ok(clips)
+}
+
 /// Runs the media benchmark and returns one row per clip.
 pub fn run_media(options: &BenchOptions) -> anyhow::Result<Vec<MediaBenchRow>> {
     let dir = tempfile::tempdir().context("creating a scratch folder")?;
-    let mut clips: Vec<(String, PathBuf)> = Vec::new();
-    match &options.input {
-        Some(path) => clips.push((path.display().to_string(), path.clone())),
-        None => {
-            for &(w, h) in &options.sizes {
-                let path = dir.path().join(format!("testsrc_{w}x{h}.mp4"));
-                make_test_clip(&path, w, h, options.seconds)?;
-                clips.push((format!("{w}x{h}"), path));
-            }
-        }
-    }
+    let clips = bench_clips(options, dir.path(), "testsrc", &|path, w, h| {
+        make_test_clip(path, w, h, options.seconds)
+    })?;
     let settings = EncodeSettings {
         crf: options.crf,
         preset: options.preset,
@@ -231,28 +242,21 @@ pub struct TrackBenchRow {
 pub fn run_tracking(options: &BenchOptions) -> anyhow::Result<Vec<TrackBenchRow>> {
     use crate::track::{FaceTracker, MeshModel, TrackerSettings, track_video};
     let dir = tempfile::tempdir().context("creating a scratch folder")?;
-    let mut clips: Vec<(String, PathBuf)> = Vec::new();
-    match &options.input {
-        Some(path) => clips.push((path.display().to_string(), path.clone())),
-        None => {
-            for &(w, h) in &options.sizes {
-                let path = dir.path().join(format!("face_{w}x{h}.mp4"));
-                let status = Command::new("ffmpeg")
-                    .args(["-y", "-v", "error", "-i"])
-                    .arg(crate::samples::demo_clip())
-                    .arg("-vf")
-                    .arg(format!("scale=-2:{h},pad={w}:{h}:(ow-iw)/2:0"))
-                    .args(["-c:v", "libx264", "-preset", "veryfast", "-an"])
-                    .arg(&path)
-                    .status()
-                    .context("running the ffmpeg CLI (install ffmpeg)")?;
-                if !status.success() {
-                    bail!("ffmpeg could not scale the demo clip to {w}x{h}");
-                }
-                clips.push((format!("{w}x{h}"), path));
-            }
+    let clips = bench_clips(options, dir.path(), "face", &|path, w, h| {
+        let status = Command::new("ffmpeg")
+            .args(["-y", "-v", "error", "-i"])
+            .arg(crate::samples::demo_clip())
+            .arg("-vf")
+            .arg(format!("scale=-2:{h},pad={w}:{h}:(ow-iw)/2:0"))
+            .args(["-c:v", "libx264", "-preset", "veryfast", "-an"])
+            .arg(path)
+            .status()
+            .context("running the ffmpeg CLI (install ffmpeg)")?;
+        if !status.success() {
+            bail!("ffmpeg could not scale the demo clip to {w}x{h}");
         }
-    }
+        Ok(())
+    })?;
     let never = std::sync::atomic::AtomicBool::new(false);
     let mut rows = Vec::new();
     for (name, path) in clips {

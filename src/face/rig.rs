@@ -263,6 +263,25 @@ fn eye_anchors(left: bool) -> Vec<usize> {
     brow
 }
 
+/// Handles moving one lip on side `s` (±1) by `full`, fading linearly towards the other side
+/// (`midline` of it at x = 0, `slope` cm per unit), the corner itself left in place.
+fn one_sided_lip(
+    d: &Deformer,
+    lips: [&[usize]; 2],
+    s: f64,
+    full: Vector3<f64>,
+    midline: f64,
+    slope: f64,
+) -> Vec<(usize, Vector3<f64>)> {
+    lips.iter()
+        .flat_map(|l| l.iter())
+        .filter_map(|&i| {
+            let x = d.positions[i].x * s;
+            (x <= 2.3).then(|| (i, full * (midline + x / slope).clamp(0.0, 1.0)))
+        })
+        .collect()
+}
+
 fn side(left: bool) -> f64 {
     if left { 1.0 } else { -1.0 }
 }
@@ -427,36 +446,19 @@ fn build_shape(name: &str, d: &Deformer) -> Vec<Vector3<f64>> {
             d.biharmonic(&handles(&lower_half), &face_anchor(&[]), 2.5)
         }
         "mouthLowerDownLeft" | "mouthLowerDownRight" => {
-            // The lip on that side drops most, the midline half as much, the corner stays.
-            let h: Vec<(usize, Vector3<f64>)> = topology::INNER_LIP_LOWER
-                .iter()
-                .chain(&topology::OUTER_LIP_LOWER)
-                .filter_map(|&i| {
-                    let x = d.positions[i].x * s;
-                    let f = if x > 2.3 {
-                        return None;
-                    } else {
-                        (0.75 + x / 4.0).clamp(0.0, 1.0)
-                    };
-                    Some((i, v(0.0, -0.6 * f, 0.05 * f)))
-                })
-                .collect();
+            let lips = [
+                &topology::INNER_LIP_LOWER[..],
+                &topology::OUTER_LIP_LOWER[..],
+            ];
+            let h = one_sided_lip(d, lips, s, v(0.0, -0.6, 0.05), 0.75, 4.0);
             d.biharmonic(&handles(&h), &face_anchor(&[]), 3.0)
         }
         "mouthUpperUpLeft" | "mouthUpperUpRight" => {
-            let h: Vec<(usize, Vector3<f64>)> = topology::INNER_LIP_UPPER
-                .iter()
-                .chain(&topology::OUTER_LIP_UPPER)
-                .filter_map(|&i| {
-                    let x = d.positions[i].x * s;
-                    let f = if x > 2.3 {
-                        return None;
-                    } else {
-                        (0.6 + x / 3.0).clamp(0.0, 1.0)
-                    };
-                    Some((i, v(0.0, 0.55 * f, 0.05 * f)))
-                })
-                .collect();
+            let lips = [
+                &topology::INNER_LIP_UPPER[..],
+                &topology::OUTER_LIP_UPPER[..],
+            ];
+            let h = one_sided_lip(d, lips, s, v(0.0, 0.55, 0.05), 0.6, 3.0);
             d.biharmonic(&handles(&h), &face_anchor(&[]), 3.0)
         }
         "browDownLeft" | "browDownRight" => {
