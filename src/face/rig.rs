@@ -324,7 +324,7 @@ fn build_shape(name: &str, d: &Deformer) -> Vec<Vector3<f64>> {
             d.biharmonic(&handles(&h), &eye_anchors(left), 3.0)
         }
         "eyeWideLeft" | "eyeWideRight" => {
-            let h = lids(d, left, -0.8, -0.1);
+            let h = lids(d, left, -1.1, -0.2);
             d.biharmonic(&handles(&h), &eye_anchors(left), 3.0)
         }
         "jawOpen" => {
@@ -482,10 +482,10 @@ fn build_shape(name: &str, d: &Deformer) -> Vec<Vector3<f64>> {
         }
         "browOuterUpLeft" | "browOuterUpRight" => {
             let h = for_side(vec![
-                (300, v(0.0, 0.55, 0.0)),
-                (293, v(0.0, 0.5, 0.0)),
-                (276, v(0.0, 0.5, 0.0)),
-                (283, v(0.0, 0.45, 0.0)),
+                (300, v(0.0, 0.8, 0.0)),
+                (293, v(0.0, 0.7, 0.0)),
+                (276, v(0.0, 0.7, 0.0)),
+                (283, v(0.0, 0.6, 0.0)),
             ]);
             let anchors: Vec<usize> = topology::eye_ring(left).into_iter().collect();
             d.biharmonic(&handles(&h), &anchors, 3.0)
