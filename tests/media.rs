@@ -172,17 +172,22 @@ fn odd_width_and_height() {
     assert_eq!((out.video.width, out.video.height), (321, 241));
 }
 
+/// A 3 s variable-frame-rate clip: frame times 15, 40, 80, 135, 160, 200, 255, … ms (durations
+/// of 25, 40 and 55 ms), with extra inputs and output options.
+fn make_vfr_clip(path: &Path, inputs: &str, options: &str) {
+    ffmpeg(&format!(
+        "-f lavfi -i testsrc2=size=320x240:rate=25 {inputs} -t 3 \
+         -vf settb=1/1000,setpts=N*40+if(eq(mod(N\\,3)\\,0)\\,15\\,0) -fps_mode \
+         passthrough -enc_time_base 1/1000 -c:v libx264 {options} {}",
+        path.display()
+    ));
+}
+
 #[test]
 fn variable_frame_rate() {
     let dir = tmp();
     let mkv = dir.path().join("vfr.mkv");
-    // Frame times 15, 40, 80, 135, 160, 200, 255, … ms: durations of 25, 40 and 55 ms.
-    ffmpeg(&format!(
-        "-f lavfi -i testsrc2=size=320x240:rate=25 -f lavfi -i sine=frequency=500 -t 3 \
-         -vf settb=1/1000,setpts=N*40+if(eq(mod(N\\,3)\\,0)\\,15\\,0) -fps_mode \
-         passthrough -enc_time_base 1/1000 -c:v libx264 -c:a aac {}",
-        mkv.display()
-    ));
+    make_vfr_clip(&mkv, "-f lavfi -i sine=frequency=500", "-c:a aac");
     let info = probe(&mkv).unwrap();
     assert!(info.video.frames.is_variable_rate(), "the test clip is VFR");
     check_transcode(&mkv, &dir.path().join("out.mkv"));
@@ -333,12 +338,7 @@ fn seeking_is_frame_exact() {
     check_seeking(&moodshift::samples::demo_clip(), 60);
     check_seeking(&moodshift::samples::carphone(), 60);
     let vfr = dir.path().join("vfr.mkv");
-    ffmpeg(&format!(
-        "-f lavfi -i testsrc2=size=320x240:rate=25 -t 3 -vf \
-         settb=1/1000,setpts=N*40+if(eq(mod(N\\,3)\\,0)\\,15\\,0) -fps_mode passthrough \
-         -enc_time_base 1/1000 -c:v libx264 -g 20 {}",
-        vfr.display()
-    ));
+    make_vfr_clip(&vfr, "", "-g 20");
     check_seeking(&vfr, 60);
 }
 
