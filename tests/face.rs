@@ -166,8 +166,22 @@ fn no_triangle_inverts_for_random_weights() {
         .iter()
         .map(|&t| normal(&rig.neutral, t))
         .collect();
+    let worst_cos = |shape: &[[f32; 3]]| {
+        template
+            .triangles
+            .iter()
+            .zip(&n0)
+            .map(|(t, a)| {
+                let b = normal(shape, *t);
+                (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+                    / ((a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+                        * (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt())
+            })
+            .fold(f32::MAX, f32::min)
+    };
     let mut state = 0x9e37_79b9_u64;
     let mut worst = f32::MAX;
+    let mut guarded = 0;
     for _ in 0..1000 {
         let w: Vec<f32> = (0..52)
             .map(|_| {
@@ -177,45 +191,36 @@ fn no_triangle_inverts_for_random_weights() {
                 (state >> 40) as f32 / (1u64 << 24) as f32
             })
             .collect();
+        let linear = rig.linear_shape(&w);
         let shape = rig.shape(&w);
-        for (t, a) in template.triangles.iter().zip(&n0) {
-            let b = normal(&shape, *t);
-            let cos = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
-                / ((a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-                    * (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt());
-            worst = worst.min(cos);
+        if shape != linear {
+            guarded += 1;
+            // The guard only steps in where the plain blend really folds.
+            assert!(worst_cos(&linear) <= moodshift::face::rig::FOLD_GUARD_COS);
         }
+        worst = worst.min(worst_cos(&shape));
     }
-    eprintln!("worst normal cosine over 1000 random weight vectors: {worst:.3}");
+    eprintln!(
+        "worst normal cosine over 1000 random weight vectors: {worst:.3}; fold guard used in {guarded}"
+    );
     assert!(worst > 0.0, "a triangle inverted (normal cosine {worst})");
+    // The guard is a safety net for dense, contradictory mixes, not how shapes combine.
+    assert!(
+        guarded <= 20,
+        "fold guard used in {guarded} of 1000 random mixes"
+    );
 }
 
-/// Shapes the blendshape network already recognises as themselves (largest score rise over the
-/// neutral, rising monotonically with the weight). The others are still being tuned (docs/RIG.md).
-const RECOGNISED: [&str; 23] = [
-    "browDownLeft",
-    "browDownRight",
-    "browInnerUp",
-    "browOuterUpLeft",
-    "browOuterUpRight",
-    "eyeBlinkLeft",
-    "eyeBlinkRight",
-    "eyeSquintLeft",
-    "eyeSquintRight",
-    "eyeWideLeft",
-    "eyeWideRight",
-    "jawLeft",
-    "jawOpen",
-    "jawRight",
-    "mouthLeft",
-    "mouthRight",
-    "mouthPucker",
-    "mouthRollLower",
-    "mouthRollUpper",
-    "mouthSmileLeft",
-    "mouthSmileRight",
-    "mouthStretchLeft",
-    "mouthStretchRight",
+/// Shapes MediaPipe's blendshape network cannot verify: on real clips it never reports them above
+/// 0.01 (docs/RIG.md), so neither "top score" nor "≥ 0.5" is reachable. They are checked by
+/// geometry instead (`weak_shapes_move_their_region_the_intended_way`).
+const WEAK: [&str; 6] = [
+    "cheekPuff",
+    "cheekSquintLeft",
+    "cheekSquintRight",
+    "jawForward",
+    "noseSneerLeft",
+    "noseSneerRight",
 ];
 
 #[test]
@@ -226,7 +231,11 @@ fn recognised_shapes_score_as_themselves_and_rise_with_the_weight() {
     let rig = Rig::canonical(&Template::bundled());
     let net = BlendshapeNet::load().unwrap();
     let base = check::scores(&net, &rig, &[0.0; 52]).unwrap();
-    for name in RECOGNISED {
+    let checked = rig::ARKIT
+        .iter()
+        .filter(|n| !rig::NO_GEOMETRY.contains(n) && !WEAK.contains(n));
+    assert_eq!(checked.clone().count(), 43 - WEAK.len());
+    for &name in checked {
         let k = rig::index(name).unwrap();
         let s = check::scores(&net, &rig, &check::single(k, 1.0)).unwrap();
         let rise = |i: usize| s[i] - base[i];
@@ -253,12 +262,58 @@ fn recognised_shapes_score_as_themselves_and_rise_with_the_weight() {
 }
 
 #[test]
+fn weak_shapes_move_their_region_the_intended_way() {
+    use moodshift::face::rig::{self, Rig};
+    let rig = Rig::canonical(&Template::bundled());
+    let delta = |name: &str, v: usize| rig.deltas[rig::index(name).unwrap()][v];
+    // cheekPuff: both cheeks out and forward.
+    for (v, side) in [(280, 1.0), (50, -1.0)] {
+        let d = delta("cheekPuff", v);
+        assert!(d[0] * side > 0.3 && d[2] > 0.1, "cheekPuff {v}: {d:?}");
+    }
+    // cheekSquint: the cheek below the eye rises on its own side only.
+    assert!(delta("cheekSquintLeft", 346)[1] > 0.25);
+    assert!(delta("cheekSquintLeft", 117)[1].abs() < 0.01);
+    assert!(delta("cheekSquintRight", 117)[1] > 0.1);
+    // noseSneer: the nostril wing rises on its own side.
+    assert!(delta("noseSneerLeft", 358)[1] > 0.25);
+    assert!(delta("noseSneerLeft", 129)[1].abs() < 0.05);
+    assert!(delta("noseSneerRight", 129)[1] > 0.1);
+    // jawForward: the chin comes forward, the upper lip stays.
+    assert!(delta("jawForward", 152)[2] > 0.4);
+    assert!(delta("jawForward", 0)[2].abs() < 0.05);
+}
+
+#[test]
+fn calibration_table_is_well_formed() {
+    use moodshift::face::calibrated;
+    let table = calibrated::table().unwrap();
+    assert!(!table.is_empty());
+    for (name, entry) in &table {
+        assert!(moodshift::face::rig::index(name).is_some(), "{name}");
+        assert!(
+            !name.ends_with("Right"),
+            "{name}: right shapes are mirrors of left ones"
+        );
+        assert!(entry.radius > 0.0);
+        for h in &entry.handles {
+            assert!(h.vertex < 468, "{name}: vertex {}", h.vertex);
+            assert!(
+                h.move_cm.iter().all(|m| m.abs() <= 1.5),
+                "{name}: {:?}",
+                h.move_cm
+            );
+        }
+    }
+}
+
+#[test]
 fn single_shapes_and_all_shapes_at_once_keep_every_triangle() {
     use moodshift::face::rig::{ARKIT, Rig};
     let template = Template::bundled();
     let rig = Rig::canonical(&template);
     let flipped = |w: &[f32]| {
-        let shape = rig.shape(w);
+        let shape = rig.linear_shape(w);
         template
             .triangles
             .iter()
@@ -279,10 +334,10 @@ fn single_shapes_and_all_shapes_at_once_keep_every_triangle() {
 #[test]
 fn contact_sheet_shows_every_shape() {
     use moodshift::face::rig::Rig;
-    use moodshift::face::sheet::{VIEW, contact_sheet};
+    use moodshift::face::sheet::{Framing, VIEW, contact_sheet};
     let template = Template::bundled();
     let rig = Rig::canonical(&template);
-    let (sheet, names) = contact_sheet(&template, &rig);
+    let (sheet, names) = contact_sheet(&template, &rig, Framing::Face);
     assert_eq!(names.len(), 44, "neutral and 43 shapes with geometry");
     assert_eq!(sheet.width(), 4 * (4 * VIEW + 8));
     // The face covers a good part of a view, and jawOpen at weight 1 differs from the neutral.

@@ -28,12 +28,17 @@ pub fn frontal_pixels(points: &[[f32; 3]]) -> Vec<[f32; 3]> {
 /// network lacks, reads 0).
 pub fn scores(net: &BlendshapeNet, rig: &Rig, weights: &[f32]) -> Result<[f32; 52], String> {
     let raw = net.scores_for_landmarks(&frontal_pixels(&rig.shape(weights)))?;
-    Ok(std::array::from_fn(|k| {
+    Ok(reindex(&raw))
+}
+
+/// The network's outputs re-indexed to [`ARKIT`] (tongueOut reads 0).
+pub fn reindex(raw: &[f32; 52]) -> [f32; 52] {
+    std::array::from_fn(|k| {
         blendshapes::NAMES
             .iter()
             .position(|n| *n == ARKIT[k])
             .map_or(0.0, |i| raw[i])
-    }))
+    })
 }
 
 /// One weight vector with shape `k` at `w`, all others 0.

@@ -1,7 +1,8 @@
 //! The face model: MediaPipe's canonical face mesh (468 vertices, vertex id = landmark id) and its
-//! named vertex sets. The ARKit-named blendshape rig built on it is the next step (issue 4).
+//! named vertex sets, and the ARKit-named delta-blendshape rig built on it.
 
 pub mod blendshapes;
+pub mod calibrated;
 pub mod canonical;
 pub mod check;
 pub mod deform;

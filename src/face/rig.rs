@@ -10,6 +10,7 @@ use std::collections::BTreeMap;
 use nalgebra::{Rotation3, Vector3};
 
 use super::blendshapes;
+use super::calibrated::{self, Calibrated};
 use super::deform::Deformer;
 use super::topology::{self, Template};
 
@@ -49,11 +50,66 @@ pub struct Rig {
     pub neutral: Vec<[f32; 3]>,
     /// `deltas[k][i]` = B_k − B0 at point `i`.
     pub deltas: Vec<Vec<[f32; 3]>>,
+    /// The template's triangles, for the fold guard of [`Rig::shape`].
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// Smallest cosine between a triangle's normal and its neutral normal that [`Rig::shape`]
+/// accepts before it scales a combination back.
+pub const FOLD_GUARD_COS: f32 = 0.05;
+
+fn normal(p: &[[f32; 3]], t: [u32; 3]) -> [f32; 3] {
+    let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+    [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ]
 }
 
 impl Rig {
-    /// The shape for a weight vector (weights outside [0, 1] are clamped).
+    /// Smallest cosine between any triangle's normal in `shape` and in the neutral.
+    pub fn worst_normal_cosine(&self, shape: &[[f32; 3]]) -> f32 {
+        self.triangles
+            .iter()
+            .map(|&t| {
+                let (a, b) = (normal(&self.neutral, t), normal(shape, t));
+                let dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+                let len = |n: [f32; 3]| (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+                dot / (len(a) * len(b)).max(1e-20)
+            })
+            .fold(f32::MAX, f32::min)
+    }
+
+    /// The shape for a weight vector (weights outside [0, 1] are clamped): the linear blend
+    /// `B0 + Σ v_k (B_k − B0)`, except that a combination which would turn a triangle more than
+    /// ~87° from its neutral orientation (a fold) is scaled toward the neutral, by the largest
+    /// factor that keeps every triangle, so the mesh never tears. Single shapes, sparse
+    /// combinations and nearly all dense ones are unchanged (docs/RIG.md).
     pub fn shape(&self, weights: &[f32]) -> Vec<[f32; 3]> {
+        let full = self.linear_shape(weights);
+        if self.triangles.is_empty() || self.worst_normal_cosine(&full) > FOLD_GUARD_COS {
+            return full;
+        }
+        let scaled =
+            |t: f32| -> Vec<f32> { weights.iter().map(|w| w.clamp(0.0, 1.0) * t).collect() };
+        let (mut good, mut bad) = (0.0f32, 1.0f32);
+        for _ in 0..12 {
+            let mid = (good + bad) / 2.0;
+            if self.worst_normal_cosine(&self.linear_shape(&scaled(mid))) > FOLD_GUARD_COS {
+                good = mid;
+            } else {
+                bad = mid;
+            }
+        }
+        self.linear_shape(&scaled(good))
+    }
+
+    /// The plain linear blend `B0 + Σ v_k (B_k − B0)` (weights clamped to [0, 1]), without the
+    /// fold guard of [`Rig::shape`].
+    pub fn linear_shape(&self, weights: &[f32]) -> Vec<[f32; 3]> {
         let mut out = self.neutral.clone();
         for (k, &w) in weights.iter().enumerate().take(self.deltas.len()) {
             let w = w.clamp(0.0, 1.0);
@@ -82,14 +138,28 @@ impl Rig {
         super::transfer::transfer(template, &Self::canonical(template), subject)
     }
 
-    /// Builds the rig on the canonical template.
+    /// Builds the rig on the canonical template, with the calibrated shapes of
+    /// `assets/face/calibrated_shapes.json` in place of their hand-built versions.
     pub fn canonical(template: &Template) -> Self {
+        let table = calibrated::table().expect("the bundled calibration table parses");
+        Self::build(template, &table)
+    }
+
+    /// The rig with every shape as built by hand (the calibration's starting point).
+    pub fn hand_built(template: &Template) -> Self {
+        Self::build(template, &BTreeMap::new())
+    }
+
+    /// The rig with the given calibration table (the calibration tools try tables before they
+    /// are bundled).
+    pub fn build(template: &Template, table: &BTreeMap<String, Calibrated>) -> Self {
         let mesh: Vec<[f32; 3]> = template.mesh.positions.clone();
         let deformer = Deformer::new(template, &mesh);
         let neutral = with_irises(&mesh);
         let mut deltas = Vec::with_capacity(52);
         for name in ARKIT {
-            let moved = build_shape(name, &deformer);
+            let moved = calibrated::build(table, name, &deformer)
+                .unwrap_or_else(|| build_shape(name, &deformer));
             let shape: Vec<[f32; 3]> = mesh
                 .iter()
                 .zip(&moved)
@@ -103,7 +173,11 @@ impl Rig {
                     .collect(),
             );
         }
-        Rig { neutral, deltas }
+        Rig {
+            neutral,
+            deltas,
+            triangles: template.triangles.clone(),
+        }
     }
 }
 
@@ -141,23 +215,10 @@ fn handles(list: &[(usize, Vector3<f64>)]) -> BTreeMap<usize, Vector3<f64>> {
     list.iter().copied().collect()
 }
 
-/// Mirror of a vertex across the midline (nearest vertex to (−x, y, z)).
-fn mirror(d: &Deformer, i: usize) -> usize {
-    let p = d.positions[i];
-    let target = v(-p.x, p.y, p.z);
-    (0..d.positions.len())
-        .min_by(|&a, &b| {
-            (d.positions[a] - target)
-                .norm()
-                .total_cmp(&(d.positions[b] - target).norm())
-        })
-        .expect("mesh has vertices")
-}
-
 /// Mirrors handles of a left-side (+x) shape to the right side.
 fn mirrored(d: &Deformer, h: &[(usize, Vector3<f64>)]) -> Vec<(usize, Vector3<f64>)> {
     h.iter()
-        .map(|&(i, dv)| (mirror(d, i), v(-dv.x, dv.y, dv.z)))
+        .map(|&(i, dv)| (calibrated::mirror(d, i), v(-dv.x, dv.y, dv.z)))
         .collect()
 }
 

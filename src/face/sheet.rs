@@ -4,26 +4,51 @@
 use image::{Rgb, RgbImage};
 
 use super::rig::{ARKIT, NO_GEOMETRY, Rig};
-use super::topology::Template;
+use super::topology::{self, Template};
 
 /// Side of one rendered view in pixels.
 pub const VIEW: u32 = 128;
 
+/// What a sheet view shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Framing {
+    /// The whole face.
+    Face,
+    /// A close-up of the mouth (most shapes move only the lips).
+    Mouth,
+}
+
+impl Framing {
+    /// Width of the view in cm and the point (x, y, cm) at its centre, for a view turned by
+    /// `(sin, cos)` of the yaw: the mouth close-up centres on the neutral face's mouth corners.
+    fn window(self, template: &Template, (s, c): (f32, f32)) -> (f32, [f32; 2]) {
+        match self {
+            Framing::Face => (19.5, [0.0, -0.6]),
+            Framing::Mouth => {
+                let [a, b] = topology::MOUTH_CORNERS.map(|i| template.mesh.positions[i]);
+                let x = |p: [f32; 3]| p[0] * c + p[2] * s;
+                (7.0, [(x(a) + x(b)) / 2.0, (a[1] + b[1]) / 2.0])
+            }
+        }
+    }
+}
+
 /// Renders `points` (cm) with the template's triangles into a `VIEW`-sized shaded image, turned
 /// by `yaw` radians about the vertical axis (orthographic, light from the viewer, z-buffered).
-pub fn render(template: &Template, points: &[[f32; 3]], yaw: f32) -> RgbImage {
+pub fn render(template: &Template, points: &[[f32; 3]], yaw: f32, framing: Framing) -> RgbImage {
     let (s, c) = yaw.sin_cos();
-    let scale = VIEW as f32 / 19.5;
     let turned: Vec<[f32; 3]> = points
         .iter()
         .map(|p| [p[0] * c + p[2] * s, p[1], -p[0] * s + p[2] * c])
         .collect();
+    let (width, centre) = framing.window(template, (s, c));
+    let scale = VIEW as f32 / width;
     let screen: Vec<[f32; 3]> = turned
         .iter()
         .map(|p| {
             [
-                VIEW as f32 / 2.0 + p[0] * scale,
-                VIEW as f32 / 2.0 - (p[1] + 0.6) * scale,
+                VIEW as f32 / 2.0 + (p[0] - centre[0]) * scale,
+                VIEW as f32 / 2.0 - (p[1] - centre[1]) * scale,
                 p[2],
             ]
         })
@@ -100,7 +125,11 @@ pub fn render(template: &Template, points: &[[f32; 3]], yaw: f32) -> RgbImage {
 
 /// The sheet: the neutral, then every shape with geometry, four views each (front 0.5, front 1,
 /// ¾ 0.5, ¾ 1), in [`ARKIT`] order, four shapes per row. Returns the image and the names in order.
-pub fn contact_sheet(template: &Template, rig: &Rig) -> (RgbImage, Vec<&'static str>) {
+pub fn contact_sheet(
+    template: &Template,
+    rig: &Rig,
+    framing: Framing,
+) -> (RgbImage, Vec<&'static str>) {
     let mut names = vec!["neutral"];
     names.extend(ARKIT.iter().copied().filter(|n| !NO_GEOMETRY.contains(n)));
     let per_row = 4u32;
@@ -122,7 +151,7 @@ pub fn contact_sheet(template: &Template, rig: &Rig) -> (RgbImage, Vec<&'static 
             if let Some(k) = k {
                 weights[k] = *w;
             }
-            let view = render(template, &rig.shape(&weights), *turn);
+            let view = render(template, &rig.shape(&weights), *turn, framing);
             image::imageops::overlay(
                 &mut sheet,
                 &view,
