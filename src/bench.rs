@@ -236,6 +236,12 @@ pub struct TrackBenchRow {
     pub found: usize,
     /// Milliseconds to load the detector and the 478 mesh (not in the per-frame figures).
     pub load_ms_478: f64,
+    /// Fitting one frame warm-started from the previous one (the steady state), ms.
+    pub fit_frame_ms: f64,
+    /// The whole clip fit (focal search, identity, every frame) per frame, ms.
+    pub fit_clip_ms: f64,
+    /// Track (478) and fit end to end, frames per second.
+    pub track_fit_fps: f64,
 }
 
 /// Tracks the demo clip scaled onto 640×480 / 1280×720 canvases (or `options.input`).
@@ -264,6 +270,7 @@ pub fn run_tracking(options: &BenchOptions) -> anyhow::Result<Vec<TrackBenchRow>
         let mut load_ms = 0.0;
         let mut found = 0;
         let mut frames = 0;
+        let mut last_track = None;
         for (k, model) in [MeshModel::Mesh468, MeshModel::Mesh478]
             .into_iter()
             .enumerate()
@@ -283,9 +290,14 @@ pub fn run_tracking(options: &BenchOptions) -> anyhow::Result<Vec<TrackBenchRow>
                 let per_frame = start.elapsed().as_secs_f64() * 1e3 - load_ms;
                 best = best.min(per_frame / frames.max(1) as f64);
                 found = t.found();
+                last_track = Some(t);
             }
             ms[k] = best;
         }
+        let (fit_frame_ms, fit_clip_ms) = match &last_track {
+            Some(t) => bench_fit(t)?,
+            None => (0.0, 0.0),
+        };
         rows.push(TrackBenchRow {
             clip: name,
             frames,
@@ -293,27 +305,72 @@ pub fn run_tracking(options: &BenchOptions) -> anyhow::Result<Vec<TrackBenchRow>
             ms_478: ms[1],
             found,
             load_ms_478: load_ms,
+            fit_frame_ms,
+            fit_clip_ms,
+            track_fit_fps: 1000.0 / (ms[1] + fit_clip_ms).max(1e-9),
         });
     }
     Ok(rows)
 }
 
+/// Fits a tracked clip: (warm per-frame fit, whole clip fit per frame), ms.
+fn bench_fit(track: &crate::track::VideoTrack) -> anyhow::Result<(f64, f64)> {
+    use crate::face::{Template, rig::Rig};
+    use crate::fit::{FitModel, FitSettings, fit_clip};
+    let frames: Vec<Option<&[[f32; 3]]>> = track
+        .frames
+        .iter()
+        .map(|f| f.as_ref().map(|f| &f.points[..]))
+        .collect();
+    let template = Template::bundled();
+    let (w, h) = (track.info.video.width, track.info.video.height);
+    let start = Instant::now();
+    let fit = fit_clip(&template, &frames, w, h, FitSettings::default())
+        .context("no face to fit in the benchmark clip")?;
+    let clip_ms = start.elapsed().as_secs_f64() * 1e3 / frames.len().max(1) as f64;
+    let model = FitModel::new(
+        &Rig::for_subject(&template, &fit.neutral),
+        FitSettings::default(),
+    );
+    let mut previous = None;
+    let mut fitted = 0usize;
+    let start = Instant::now();
+    for points in frames.iter().flatten() {
+        let state = model.fit(&fit.camera, points, previous.as_ref(), None);
+        previous = Some(state);
+        fitted += 1;
+    }
+    let frame_ms = start.elapsed().as_secs_f64() * 1e3 / fitted.max(1) as f64;
+    Ok((frame_ms, clip_ms))
+}
+
 /// Prints tracking rows as a table.
 pub fn print_tracking(rows: &[TrackBenchRow]) {
-    println!("tracking stage, whole video pass (decode thread + tracking thread), per frame");
+    println!("tracking and fitting, whole video pass (decode thread + tracking thread), per frame");
     println!(
-        "{:<14} {:>6} {:>14} {:>14} {:>10} {:>13}",
-        "clip", "frames", "468: ms/frame", "478: ms/frame", "found", "478 load ms"
+        "{:<14} {:>6} {:>14} {:>14} {:>10} {:>13} {:>11} {:>11} {:>14}",
+        "clip",
+        "frames",
+        "468: ms/frame",
+        "478: ms/frame",
+        "found",
+        "478 load ms",
+        "fit ms/fr",
+        "clip fit ms",
+        "track+fit fps"
     );
     for r in rows {
         println!(
-            "{:<14} {:>6} {:>14.2} {:>14.2} {:>10} {:>13.0}",
+            "{:<14} {:>6} {:>14.2} {:>14.2} {:>10} {:>13.0} {:>11.2} {:>11.2} {:>14.1}",
             r.clip,
             r.frames,
             r.ms_468,
             r.ms_478,
             format!("{}/{}", r.found, r.frames),
-            r.load_ms_478
+            r.load_ms_478,
+            r.fit_frame_ms,
+            r.fit_clip_ms,
+            r.track_fit_fps
         );
     }
 }

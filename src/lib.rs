@@ -5,7 +5,10 @@
 //! The media and tracking stages exist so far (see `docs/ARCHITECTURE.md`).
 
 pub mod bench;
+pub mod export;
 pub mod face;
+pub mod fit;
 pub mod media;
+pub mod project;
 pub mod samples;
 pub mod track;

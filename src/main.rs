@@ -10,10 +10,12 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use moodshift::bench::{self, BenchOptions};
+use moodshift::export::curves::CurveFormat;
 use moodshift::media::pipeline::TranscodeOptions;
 use moodshift::media::{
     EncodeSettings, MediaError, MediaInfo, PassThrough, Preset, Progress, probe, transcode,
 };
+use moodshift::project::{Project, ProjectError};
 use moodshift::track::overlay::Overlay;
 use moodshift::track::{MeshModel, TrackError, TrackerSettings, track_video};
 
@@ -71,11 +73,52 @@ enum Command {
         /// Write a contact sheet of every shape (weights 0.5 and 1, front and ¾ view) as PNG.
         #[arg(long)]
         sheet: Option<PathBuf>,
+        /// Frame the sheet's views on the mouth instead of the whole face.
+        #[arg(long, requires = "sheet")]
+        mouth: bool,
         /// Replace the sheet file when it exists.
         #[arg(long)]
         overwrite: bool,
     },
-    /// Run the pipeline on the bundled sample and write out/demo.mp4.
+    /// Make a project for a video (tracking comes next, with `moodshift track`).
+    New {
+        /// The video.
+        input: PathBuf,
+        /// The project file to write (default: the video's name with .ron, beside it).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Face-mesh model: 478 (refined lips, eyes, irises) or 468.
+        #[arg(long, value_enum, default_value_t = MeshModel::Mesh478)]
+        model: MeshModel,
+        /// Which face to follow when several are visible at the start (0 = the largest).
+        #[arg(long, default_value_t = 0)]
+        face: usize,
+        /// Replace the project file when it exists.
+        #[arg(long)]
+        overwrite: bool,
+    },
+    /// Track and fit the face in every frame of a project's video (an interrupted run continues
+    /// where it stopped).
+    Track {
+        /// The project file.
+        project: PathBuf,
+    },
+    /// Export a tracked project's blendshape curves.
+    Curves {
+        /// The project file.
+        project: PathBuf,
+        /// The file to write.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// livelink (Live Link Face CSV), csv or json.
+        #[arg(long, value_enum, default_value_t = CurveFormat::Livelink)]
+        format: CurveFormat,
+        /// Replace the output when it exists.
+        #[arg(long)]
+        overwrite: bool,
+    },
+    /// Run the pipeline on the bundled sample: out/demo.mp4, the project out/demo.ron (tracked
+    /// and fitted) and its curves out/demo.livelink.csv.
     Demo {
         /// Where to write the result.
         #[arg(short, long, default_value = "out/demo.mp4")]
@@ -155,8 +198,33 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Rig {
             table,
             sheet,
+            mouth,
             overwrite,
-        } => run_rig(table, sheet.as_deref(), overwrite),
+        } => {
+            let framing = if mouth {
+                moodshift::face::sheet::Framing::Mouth
+            } else {
+                moodshift::face::sheet::Framing::Face
+            };
+            run_rig(table, sheet.as_deref(), framing, overwrite)
+        }
+        Command::New {
+            input,
+            output,
+            model,
+            face,
+            overwrite,
+        } => {
+            let output = output.unwrap_or_else(|| input.with_extension("ron"));
+            run_new(&input, &output, model, face, overwrite)
+        }
+        Command::Track { project } => run_track(&project),
+        Command::Curves {
+            project,
+            output,
+            format,
+            overwrite,
+        } => run_curves(&project, &output, format, overwrite),
         Command::Demo { output } => {
             let sample = moodshift::samples::demo_clip();
             if !sample.exists() {
@@ -171,6 +239,12 @@ fn run(command: Command) -> anyhow::Result<()> {
             }
             run_transcode(&sample, &output, EncodeSettings::default(), true)?;
             println!("demo: wrote {}", output.display());
+            // The tracking half of the pipeline: a project, its fit and its curves.
+            let project = output.with_extension("ron");
+            Project::new(&sample, &project, TrackerSettings::default())?.save(&project)?;
+            run_track(&project)?;
+            let curves = output.with_extension("livelink.csv");
+            run_curves(&project, &curves, CurveFormat::Livelink, true)?;
             Ok(())
         }
         Command::Bench(options) => {
@@ -202,6 +276,93 @@ fn cancel_flag() -> Arc<AtomicBool> {
     // The pipeline checks the flag every frame and removes its partial output.
     let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
     cancel
+}
+
+fn run_new(
+    input: &Path,
+    output: &Path,
+    model: MeshModel,
+    face: usize,
+    overwrite: bool,
+) -> anyhow::Result<()> {
+    // The same checks as any output: never the input, existing files only with --overwrite.
+    moodshift::media::OutputFile::create(output, &[input], overwrite)?;
+    let settings = TrackerSettings {
+        model,
+        face_index: face,
+        ..TrackerSettings::default()
+    };
+    let project = Project::new(input, output, settings)?;
+    project.save(output)?;
+    println!(
+        "{}: project for {} ({} frames, {}x{}); next: moodshift track {}",
+        output.display(),
+        input.display(),
+        project.video.frames,
+        project.video.width,
+        project.video.height,
+        output.display()
+    );
+    Ok(())
+}
+
+fn run_track(project: &Path) -> anyhow::Result<()> {
+    let cancel = cancel_flag();
+    let bar = progress_bar("tracking");
+    let result = moodshift::project::track_project(
+        project,
+        &|done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        },
+        &cancel,
+    );
+    bar.finish_and_clear();
+    let report = match result {
+        Err(ProjectError::Track(TrackError::Media(MediaError::Cancelled))) => {
+            eprintln!(
+                "stopped: tracking interrupted; the frames tracked so far are kept, run                  `moodshift track {}` again to continue",
+                project.display()
+            );
+            std::process::exit(130);
+        }
+        r => r?,
+    };
+    if report.resumed_at > 0 && report.resumed_at < report.frames {
+        println!("continued from frame {}", report.resumed_at);
+    }
+    print!(
+        "{}: face in {} of {} frames",
+        project.display(),
+        report.found,
+        report.frames
+    );
+    match report.mean_error {
+        Some((px, iod)) => println!(
+            "; mean landmark error {px:.2} px ({:.2} % of the interocular distance); fit {:.1} ms/frame",
+            iod * 100.0,
+            report.fit_ms_per_frame
+        ),
+        None => println!("; nothing to fit"),
+    }
+    Ok(())
+}
+
+fn run_curves(
+    project: &Path,
+    output: &Path,
+    format: CurveFormat,
+    overwrite: bool,
+) -> anyhow::Result<()> {
+    let loaded = Project::load(project)?;
+    let text = moodshift::export::curves::render(&loaded, format).map_err(anyhow::Error::msg)?;
+    let out = moodshift::media::OutputFile::create(output, &[project], overwrite)?;
+    std::fs::write(out.temp_path(), text)
+        .with_context(|| format!("writing {}", output.display()))?;
+    out.commit()?;
+    let frames = loaded.performance.map_or(0, |p| p.frames.len());
+    println!("{}: {frames} frames of curves", output.display());
+    Ok(())
 }
 
 fn run_landmarks(
@@ -268,13 +429,18 @@ fn run_landmarks(
     Ok(())
 }
 
-fn run_rig(table: bool, sheet: Option<&Path>, overwrite: bool) -> anyhow::Result<()> {
+fn run_rig(
+    table: bool,
+    sheet: Option<&Path>,
+    framing: moodshift::face::sheet::Framing,
+    overwrite: bool,
+) -> anyhow::Result<()> {
     use moodshift::face::{Template, blendshapes::BlendshapeNet, check, rig};
     let template = Template::bundled();
     let rig = rig::Rig::canonical(&template);
     if let Some(path) = sheet {
         let out = moodshift::media::OutputFile::create(path, &[], overwrite)?;
-        let (image, names) = moodshift::face::sheet::contact_sheet(&template, &rig);
+        let (image, names) = moodshift::face::sheet::contact_sheet(&template, &rig, framing);
         image
             .save_with_format(out.temp_path(), image::ImageFormat::Png)
             .with_context(|| format!("writing {}", path.display()))?;

@@ -23,6 +23,9 @@ fn every_command_has_help() {
         &["transcode", "--help"],
         &["demo", "--help"],
         &["bench", "--help"],
+        &["new", "--help"],
+        &["track", "--help"],
+        &["curves", "--help"],
     ] {
         let o = moodshift(cmd);
         assert!(o.status.success(), "{cmd:?}");
@@ -116,6 +119,11 @@ fn transcode_and_demo_write_their_outputs() {
     let (audio, _) = common::ffprobe_packets(&demo, "a", 0);
     let (original, _) = common::ffprobe_packets(&moodshift::samples::demo_clip(), "a", 0);
     assert_eq!(audio, original, "demo audio copied packet for packet");
+    // The demo also tracks the sample into a project and exports its curves.
+    let project = moodshift::project::Project::load(&demo.with_extension("ron")).unwrap();
+    assert_eq!(project.performance.unwrap().frames.len(), 120);
+    let curves = std::fs::read_to_string(demo.with_extension("livelink.csv")).unwrap();
+    assert_eq!(curves.lines().count(), 121);
 }
 
 #[test]
@@ -210,5 +218,67 @@ fn landmarks_overlay_keeps_frames_and_audio() {
     assert!(
         face_changed.filter(|&(x, y)| diff(x, y) > 40).count() > 50,
         "mesh drawn on the face"
+    );
+}
+
+#[test]
+fn new_track_and_curves_from_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("carphone.mp4");
+    std::fs::copy(moodshift::samples::carphone(), &video).unwrap();
+    let v = video.to_str().unwrap();
+    let project = dir.path().join("carphone.ron");
+    let p = project.to_str().unwrap();
+    // Curves of a project that does not exist yet, and tracking of a missing file: clear errors.
+    let o = moodshift(&["track", p]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).starts_with("error: "), "{}", stderr(&o));
+    let o = moodshift(&["new", v]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        project.exists(),
+        "default project name is the video's with .ron"
+    );
+    // An existing project is only replaced with --overwrite; the video is never a target.
+    let o = moodshift(&["new", v, "-o", p]);
+    assert_eq!(o.status.code(), Some(1));
+    let o = moodshift(&["new", v, "-o", v, "--overwrite"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(
+        std::fs::read(&video).unwrap(),
+        std::fs::read(moodshift::samples::carphone()).unwrap()
+    );
+    let csv = dir.path().join("c.csv");
+    let o = moodshift(&["curves", p, "-o", csv.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("moodshift track"), "{}", stderr(&o));
+    let o = moodshift(&["track", p]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("face in 120 of 120 frames"), "{out}");
+    assert!(out.contains("% of the interocular distance"), "{out}");
+    for format in ["livelink", "csv", "json"] {
+        let o = moodshift(&[
+            "curves",
+            p,
+            "-o",
+            csv.to_str().unwrap(),
+            "--format",
+            format,
+            "--overwrite",
+        ]);
+        assert!(o.status.success(), "{format}: {}", stderr(&o));
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&csv).unwrap()).unwrap();
+    assert_eq!(json["frames"].as_array().unwrap().len(), 120);
+    // A malformed project names the problem.
+    std::fs::write(&project, "(schema: 1, source: oops)").unwrap();
+    let o = moodshift(&["track", p]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("not a valid moodshift project"),
+        "{}",
+        stderr(&o)
     );
 }

@@ -160,12 +160,57 @@ pub fn track_video(
     progress: &dyn Fn(usize, usize),
     cancel: &std::sync::atomic::AtomicBool,
 ) -> Result<VideoTrack, TrackError> {
+    let mut out: Vec<Option<FaceLandmarks>> = Vec::new();
+    let info = track_frames(
+        path,
+        settings,
+        &Resume::default(),
+        &mut |index, face| {
+            if out.len() <= index {
+                out.resize(index + 1, None);
+            }
+            out[index] = face;
+            Ok(())
+        },
+        progress,
+        cancel,
+    )?;
+    out.resize(info.frame_count().max(out.len()), None);
+    Ok(VideoTrack { info, frames: out })
+}
+
+/// Where a tracking pass starts: the first frame to track and the tracker's memory of the
+/// frames before it, so that a resumed pass gives the same landmarks as an uninterrupted one.
+#[derive(Clone, Debug, Default)]
+pub struct Resume {
+    /// First frame to track (earlier frames are decoded and skipped).
+    pub frame: usize,
+    /// The last face seen before `frame` (coded-frame pixels), and whether it was in the frame
+    /// just before `frame`.
+    pub last_seen: Option<(Vec<[f32; 3]>, bool)>,
+}
+
+/// Tracks the face from `resume.frame` to the end, handing each frame's landmarks (coded-frame
+/// pixels) to `on_frame` in order; returns the probed video. `progress` gets (frames done,
+/// total); setting `cancel` stops the pass with [`crate::media::MediaError::Cancelled`].
+pub fn track_frames(
+    path: &std::path::Path,
+    settings: TrackerSettings,
+    resume: &Resume,
+    on_frame: &mut dyn FnMut(usize, Option<FaceLandmarks>) -> Result<(), TrackError>,
+    progress: &dyn Fn(usize, usize),
+    cancel: &std::sync::atomic::AtomicBool,
+) -> Result<crate::media::MediaInfo, TrackError> {
     use std::sync::atomic::Ordering;
     let frames = crate::media::Frames::open(path)?;
     let info = frames.info().clone();
     let total = info.frame_count();
     let mut tracker = FaceTracker::new(settings)?;
     let turn = DisplayTurn::from_rotation(info.video.rotation);
+    if let Some((points, just_before)) = &resume.last_seen {
+        let (w, h) = (info.video.width, info.video.height);
+        tracker.resume(&turn.to_upright_points(points, w, h), *just_before);
+    }
     let (tx, rx) = std::sync::mpsc::sync_channel(4);
     std::thread::scope(|s| {
         let decode = s.spawn(move || {
@@ -175,7 +220,6 @@ pub fn track_video(
                 }
             }
         });
-        let mut out: Vec<Option<FaceLandmarks>> = vec![None; total];
         let mut result = Ok(());
         for frame in rx.iter() {
             if cancel.load(Ordering::Relaxed) {
@@ -189,24 +233,28 @@ pub fn track_video(
                     break;
                 }
             };
+            if frame.index < resume.frame {
+                continue;
+            }
             let upright = turn.upright(&frame.image);
-            match tracker.track(upright.as_ref().unwrap_or(&frame.image)) {
+            let face = match tracker.track(upright.as_ref().unwrap_or(&frame.image)) {
                 Ok(face) => {
-                    if let Some(slot) = out.get_mut(frame.index) {
-                        *slot = face
-                            .map(|f| turn.to_coded(f, frame.image.width(), frame.image.height()));
-                    }
+                    face.map(|f| turn.to_coded(f, frame.image.width(), frame.image.height()))
                 }
                 Err(e) => {
                     result = Err(e);
                     break;
                 }
+            };
+            if let Err(e) = on_frame(frame.index, face) {
+                result = Err(e);
+                break;
             }
             progress(frame.index + 1, total);
         }
         drop(rx);
         let _ = decode.join();
-        result.map(|()| VideoTrack { info, frames: out })
+        result.map(|()| info)
     })
 }
 
@@ -242,6 +290,14 @@ impl FaceTracker {
     pub fn reset(&mut self) {
         self.next_roi = None;
         self.last_seen = None;
+    }
+
+    /// Continues from an earlier pass: `points` (upright-picture pixels) are the last face seen;
+    /// `just_before` says it was in the previous frame, so the next frame reuses its ROI.
+    pub fn resume(&mut self, points: &[[f32; 3]], just_before: bool) {
+        let next = roi_from_landmarks(points);
+        self.next_roi = just_before.then_some(next);
+        self.last_seen = Some((next.cx, next.cy, next.width));
     }
 
     /// All faces the detector finds in an image, strongest first.
@@ -376,6 +432,23 @@ impl DisplayTurn {
             DisplayTurn::Half => (w - x, h - y),
             DisplayTurn::CounterClockwise => (w - y, x),
         }
+    }
+
+    /// Maps coded-frame points (of a `width` × `height` frame) into the upright picture.
+    pub fn to_upright_points(self, points: &[[f32; 3]], width: u32, height: u32) -> Vec<[f32; 3]> {
+        let (w, h) = (width as f32, height as f32);
+        points
+            .iter()
+            .map(|p| {
+                let (x, y) = match self {
+                    DisplayTurn::None => (p[0], p[1]),
+                    DisplayTurn::Clockwise => (h - p[1], p[0]),
+                    DisplayTurn::Half => (w - p[0], h - p[1]),
+                    DisplayTurn::CounterClockwise => (p[1], w - p[0]),
+                };
+                [x, y, p[2]]
+            })
+            .collect()
     }
 
     /// Maps landmarks found in the upright picture back to the coded `width` × `height` frame.

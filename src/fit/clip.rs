@@ -1,0 +1,408 @@
+//! Clip-level fit: the camera's focal length, the subject's identity (neutral shape) and every
+//! frame's pose and weights, from the tracked landmarks.
+//!
+//! 1. The subject's neutral B0 is estimated from the least expressive frames
+//!    ([`crate::face::identity`]) and the generic deltas transferred onto it.
+//! 2. The focal length is chosen from a geometric grid (0.5–4 × the long side, 10 values) by the
+//!    mean reprojection error over every other keyframe (faces are nearly weak-perspective, so
+//!    the curve is flat; values within 1 % of the best tie and the middle one is taken).
+//! 3. The identity is refined over the keyframes: with their poses and weights held, each vertex
+//!    moves to best explain its landmarks in all keyframes (regularised, then smoothed over the
+//!    mesh), the deltas are transferred again; [`IDENTITY_ROUNDS`] times.
+//! 4. Every frame is fitted in order, warm-started from the previous one; a face lost for more
+//!    than a frame restarts cold. Absent frames stay absent; gaps of up to
+//!    [`MAX_INTERPOLATED_GAP`] frames between fitted frames are interpolated and flagged.
+
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::camera::Camera;
+use super::frame::{FitModel, FitSettings, FrameState, VERTICES, interocular};
+use super::pose::Pose;
+use crate::face::rig::Rig;
+use crate::face::topology::Template;
+use crate::face::{CanonicalMesh, identity};
+
+/// Longest gap (frames) that is filled by interpolation.
+pub const MAX_INTERPOLATED_GAP: usize = 3;
+
+/// Rounds of identity refinement.
+pub const IDENTITY_ROUNDS: usize = 5;
+
+/// Keyframes used for the focal search and the identity.
+const KEYFRAMES: usize = 16;
+
+/// How a frame's values came about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Presence {
+    /// Fitted to this frame's landmarks.
+    Tracked,
+    /// The face was not found; values interpolated from the neighbours of a short gap.
+    Interpolated,
+    /// The face was not found; no values.
+    Absent,
+}
+
+/// One frame of the fitted performance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrameFit {
+    /// How the values came about.
+    pub presence: Presence,
+    /// Head pose (absent frames: none).
+    pub pose: Option<Pose>,
+    /// The 52 ARKit weights in [`crate::face::rig::ARKIT`] order (absent frames: empty).
+    pub weights: Vec<f32>,
+    /// Mean reprojection error over the 468 landmarks, pixels (tracked frames only).
+    pub error_px: Option<f32>,
+    /// Interocular distance of the landmarks, pixels (tracked frames only).
+    pub interocular_px: Option<f32>,
+    /// Eye angles in degrees from the irises, `[left yaw, left pitch, right yaw, right pitch]`
+    /// (yaw toward the subject's left, pitch up; relative to the clip's median gaze).
+    pub eyes_deg: Option<[f32; 4]>,
+}
+
+/// The fitted clip.
+#[derive(Clone, Debug)]
+pub struct ClipFit {
+    /// The camera.
+    pub camera: Camera,
+    /// The subject's neutral (468 vertices, cm).
+    pub neutral: Vec<[f32; 3]>,
+    /// One entry per video frame.
+    pub frames: Vec<FrameFit>,
+}
+
+impl ClipFit {
+    /// Mean reprojection error over the tracked frames: (pixels, fraction of the interocular
+    /// distance).
+    pub fn mean_error(&self) -> Option<(f64, f64)> {
+        let tracked: Vec<(f64, f64)> = self
+            .frames
+            .iter()
+            .filter_map(|f| Some((f64::from(f.error_px?), f64::from(f.interocular_px?))))
+            .collect();
+        if tracked.is_empty() {
+            return None;
+        }
+        let n = tracked.len() as f64;
+        Some((
+            tracked.iter().map(|t| t.0).sum::<f64>() / n,
+            tracked.iter().map(|t| t.0 / t.1.max(1.0)).sum::<f64>() / n,
+        ))
+    }
+}
+
+fn keyframes(frames: &[Option<&[[f32; 3]]>]) -> Vec<usize> {
+    let present: Vec<usize> = (0..frames.len()).filter(|&i| frames[i].is_some()).collect();
+    if present.len() <= KEYFRAMES {
+        return present;
+    }
+    (0..KEYFRAMES)
+        .map(|k| present[k * (present.len() - 1) / (KEYFRAMES - 1)])
+        .collect()
+}
+
+/// Fits a whole clip. `frames[n]` is frame n's landmarks (468 or 478 points, pixels) or `None`.
+pub fn fit_clip(
+    template: &Template,
+    frames: &[Option<&[[f32; 3]]>],
+    width: u32,
+    height: u32,
+    settings: FitSettings,
+) -> Option<ClipFit> {
+    let seen: Vec<&[[f32; 3]]> = frames.iter().flatten().copied().collect();
+    let estimate = identity::estimate_neutral(&seen, &CanonicalMesh::bundled())?;
+    let mut neutral = estimate.neutral;
+    let keys = keyframes(frames);
+    let focal = choose_focal(template, &neutral, frames, &keys, width, height, settings);
+    let camera = Camera::centred(focal, width, height);
+    for _ in 0..IDENTITY_ROUNDS {
+        let rig = Rig::for_subject(template, &neutral);
+        let model = FitModel::new(&rig, settings);
+        let states: Vec<(usize, FrameState)> = keys
+            .par_iter()
+            .map(|&k| (k, model.fit(&camera, frames[k].expect("key"), None, None)))
+            .collect();
+        neutral = refine_identity(template, &neutral, &rig, &camera, frames, &states);
+    }
+    let rig = Rig::for_subject(template, &neutral);
+    let model = FitModel::new(&rig, settings);
+    let eyes = super::gaze::eye_angles(frames);
+    let mut out = Vec::with_capacity(frames.len());
+    let mut previous: Option<FrameState> = None;
+    for (face, eyes) in frames.iter().zip(&eyes) {
+        match face {
+            Some(points) => {
+                let state = model.fit(
+                    &camera,
+                    points,
+                    previous.as_ref(),
+                    previous.as_ref().map(|p| &p.weights),
+                );
+                let mut weights = state.weights;
+                if let Some(angles) = eyes {
+                    for (name, w) in super::gaze::look_weights(angles) {
+                        if let Some(k) = crate::face::rig::index(name) {
+                            weights[k] = w;
+                        }
+                    }
+                }
+                out.push(FrameFit {
+                    presence: Presence::Tracked,
+                    pose: Some(rounded(&state.pose)),
+                    weights: weights.iter().map(|&w| round(w)).collect(),
+                    error_px: Some(state.error_px as f32),
+                    interocular_px: Some(interocular(points) as f32),
+                    eyes_deg: eyes.map(|a| a.map(|x| x as f32)),
+                });
+                previous = Some(state);
+            }
+            None => {
+                previous = None;
+                out.push(FrameFit {
+                    presence: Presence::Absent,
+                    pose: None,
+                    weights: Vec::new(),
+                    error_px: None,
+                    interocular_px: None,
+                    eyes_deg: None,
+                });
+            }
+        }
+    }
+    fill_short_gaps(&mut out);
+    Some(ClipFit {
+        camera,
+        neutral,
+        frames: out,
+    })
+}
+
+/// A pose to 1e-4 degrees and 1e-5 cm (the file stays readable; far below any visible effect).
+fn rounded(p: &Pose) -> Pose {
+    Pose {
+        rotation_deg: p.rotation_deg.map(|x| (x * 1e4).round() / 1e4),
+        translation_cm: p.translation_cm.map(|x| (x * 1e5).round() / 1e5),
+    }
+}
+
+fn round(w: f64) -> f32 {
+    ((w * 1e5).round() / 1e5) as f32
+}
+
+/// Mean reprojection error (fraction of the interocular distance) of cold fits of the keyframes.
+fn keyframe_error(
+    model: &FitModel,
+    camera: &Camera,
+    frames: &[Option<&[[f32; 3]]>],
+    keys: &[usize],
+) -> f64 {
+    let total: f64 = keys
+        .par_iter()
+        .map(|&k| {
+            let points = frames[k].expect("key");
+            model.fit(camera, points, None, None).error_px / interocular(points).max(1.0)
+        })
+        .sum();
+    total / keys.len().max(1) as f64
+}
+
+/// Focal length by grid search over 0.5–4 × the image's long side.
+fn choose_focal(
+    template: &Template,
+    neutral: &[[f32; 3]],
+    frames: &[Option<&[[f32; 3]]>],
+    keys: &[usize],
+    width: u32,
+    height: u32,
+    settings: FitSettings,
+) -> f64 {
+    let model = FitModel::new(&Rig::for_subject(template, neutral), settings);
+    // Every other keyframe: the curve is smooth and this is the clip fit's largest fixed cost.
+    let keys: Vec<usize> = keys.iter().step_by(2).copied().collect();
+    let keys = &keys[..];
+    let long = f64::from(width.max(height));
+    let grid: Vec<f64> = (0..10)
+        .map(|i| long * 0.5 * 2f64.powf(i as f64 / 3.0))
+        .collect();
+    let errors: Vec<f64> = grid
+        .iter()
+        .map(|&f| keyframe_error(&model, &Camera::centred(f, width, height), frames, keys))
+        .collect();
+    let best = errors.iter().copied().fold(f64::MAX, f64::min);
+    // The error barely changes with the focal length of a face-sized object; among the values
+    // within 1% of the best, take the middle one.
+    let near: Vec<usize> = (0..grid.len())
+        .filter(|&i| errors[i] <= best * 1.01)
+        .collect();
+    grid[near[near.len() / 2]]
+}
+
+/// Moves each neutral vertex to best explain its landmarks over the fitted keyframes.
+fn refine_identity(
+    template: &Template,
+    neutral: &[[f32; 3]],
+    rig: &Rig,
+    camera: &Camera,
+    frames: &[Option<&[[f32; 3]]>],
+    states: &[(usize, FrameState)],
+) -> Vec<[f32; 3]> {
+    let mut correction = vec![Vector3::<f64>::zeros(); VERTICES];
+    let reg = 0.01;
+    let shapes: Vec<Vec<[f32; 3]>> = states
+        .iter()
+        .map(|(_, s)| rig.linear_shape(&s.weights.map(|x| x as f32)))
+        .collect();
+    for (i, c) in correction.iter_mut().enumerate() {
+        let mut h = Matrix3::<f64>::identity() * reg;
+        let mut g = Vector3::<f64>::zeros();
+        for ((k, state), shape) in states.iter().zip(&shapes) {
+            let points = frames[*k].expect("key");
+            let scale = interocular(points).max(1.0);
+            let p = Vector3::new(
+                f64::from(shape[i][0]),
+                f64::from(shape[i][1]),
+                f64::from(shape[i][2]),
+            );
+            let r = state.pose.rotation();
+            let x = r * p + state.pose.translation();
+            let target = nalgebra::Vector2::new(f64::from(points[i][0]), f64::from(points[i][1]));
+            let e = (camera.project(&x) - target) / scale;
+            let j = camera.jacobian(&x) * r.matrix() / scale;
+            h += j.transpose() * j;
+            g += j.transpose() * e;
+        }
+        if let Some(ch) = h.cholesky() {
+            *c = ch.solve(&-g);
+        }
+    }
+    // Two rounds of neighbour averaging keep the correction smooth.
+    for _ in 0..2 {
+        let prev = correction.clone();
+        for (i, c) in correction.iter_mut().enumerate() {
+            let n = &template.neighbours[i];
+            if n.is_empty() {
+                continue;
+            }
+            let mean = n.iter().fold(Vector3::zeros(), |a, &j| a + prev[j]) / n.len() as f64;
+            *c = prev[i] * 0.5 + mean * 0.5;
+        }
+    }
+    neutral
+        .iter()
+        .zip(&correction)
+        .map(|(p, c)| [p[0] + c.x as f32, p[1] + c.y as f32, p[2] + c.z as f32])
+        .collect()
+}
+
+/// Fills gaps of up to [`MAX_INTERPOLATED_GAP`] absent frames between two tracked frames by
+/// linear interpolation of pose and weights, flagged [`Presence::Interpolated`].
+pub fn fill_short_gaps(frames: &mut [FrameFit]) {
+    let mut i = 0;
+    while i < frames.len() {
+        if frames[i].presence != Presence::Absent {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < frames.len() && frames[i].presence == Presence::Absent {
+            i += 1;
+        }
+        let (gap, end) = (i - start, i);
+        if start == 0 || end == frames.len() || gap > MAX_INTERPOLATED_GAP {
+            continue;
+        }
+        let (a, b) = (frames[start - 1].clone(), frames[end].clone());
+        let (Some(pa), Some(pb)) = (a.pose, b.pose) else {
+            continue;
+        };
+        for (n, frame) in frames[start..end].iter_mut().enumerate() {
+            let s = (n + 1) as f64 / (gap + 1) as f64;
+            let lerp = |x: f64, y: f64| x + (y - x) * s;
+            frame.presence = Presence::Interpolated;
+            frame.pose = Some(Pose {
+                rotation_deg: std::array::from_fn(|d| lerp(pa.rotation_deg[d], pb.rotation_deg[d])),
+                translation_cm: std::array::from_fn(|d| {
+                    lerp(pa.translation_cm[d], pb.translation_cm[d])
+                }),
+            });
+            if let (Some(ea), Some(eb)) = (a.eyes_deg, b.eyes_deg) {
+                frame.eyes_deg = Some(std::array::from_fn(|d| {
+                    lerp(f64::from(ea[d]), f64::from(eb[d])) as f32
+                }));
+            }
+            frame.weights = a
+                .weights
+                .iter()
+                .zip(&b.weights)
+                .map(|(&x, &y)| lerp(f64::from(x), f64::from(y)) as f32)
+                .collect();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tracked(x: f32) -> FrameFit {
+        FrameFit {
+            presence: Presence::Tracked,
+            pose: Some(Pose {
+                rotation_deg: [f64::from(x); 3],
+                translation_cm: [0.0, 0.0, -50.0],
+            }),
+            weights: vec![x; 52],
+            error_px: Some(0.5),
+            interocular_px: Some(60.0),
+            eyes_deg: Some([x; 4]),
+        }
+    }
+
+    fn absent() -> FrameFit {
+        FrameFit {
+            presence: Presence::Absent,
+            pose: None,
+            weights: Vec::new(),
+            error_px: None,
+            interocular_px: None,
+            eyes_deg: None,
+        }
+    }
+
+    #[test]
+    fn short_gaps_are_interpolated_and_flagged_long_ones_stay_absent() {
+        let mut frames = vec![absent(), tracked(0.0), absent(), absent(), tracked(0.3)];
+        frames.extend((0..4).map(|_| absent()));
+        frames.push(tracked(1.0));
+        frames.push(absent());
+        fill_short_gaps(&mut frames);
+        let p: Vec<Presence> = frames.iter().map(|f| f.presence).collect();
+        use Presence::*;
+        assert_eq!(
+            p,
+            [
+                Absent,
+                Tracked,
+                Interpolated,
+                Interpolated,
+                Tracked,
+                Absent,
+                Absent,
+                Absent,
+                Absent,
+                Tracked,
+                Absent
+            ]
+        );
+        assert!((frames[2].weights[7] - 0.1).abs() < 1e-6);
+        assert!((frames[3].weights[7] - 0.2).abs() < 1e-6);
+        assert!((frames[3].pose.unwrap().rotation_deg[0] - 0.2).abs() < 1e-6);
+        assert!(
+            frames[2].error_px.is_none(),
+            "interpolated frames have no fit error"
+        );
+        assert!(frames[6].weights.is_empty() && frames[6].pose.is_none());
+    }
+}

@@ -1,0 +1,298 @@
+//! Per-frame fit: head pose and expression weights of the rig from one frame's 468 landmarks.
+//!
+//! Block coordinate descent as in the paper: a Gauss–Newton step on the pose (6 parameters,
+//! rotation updated multiplicatively) then a box-constrained least-squares step on the weights
+//! (projected Gauss–Seidel on the normal equations, 0 ≤ v ≤ 1), repeated. Residuals are
+//! reprojection errors in units of the interocular distance, reweighted by Huber's function so
+//! a few bad landmarks cannot pull the fit; a temporal prior pulls the weights toward the previous
+//! frame's and a small L1 term keeps them sparse.
+
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Rotation3, Vector2, Vector3, Vector6};
+
+use super::camera::Camera;
+use super::pose::Pose;
+use crate::face::identity;
+use crate::face::rig::{ARKIT, NO_GEOMETRY, Rig};
+use crate::face::topology;
+
+/// Mesh vertices fitted (every landmark of the 468 mesh).
+pub const VERTICES: usize = 468;
+
+/// Solver settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitSettings {
+    /// Outer iterations (pose step + expression step) from a cold start.
+    pub cold_iterations: usize,
+    /// Outer iterations when warm-started from the previous frame.
+    pub warm_iterations: usize,
+    /// Weight of the pull toward the previous frame's weights.
+    pub temporal: f64,
+    /// L1 weight on the expression weights.
+    pub sparsity: f64,
+    /// Huber threshold, fraction of the interocular distance.
+    pub huber: f64,
+    /// Weight of the face-contour landmarks relative to the others (they slide along the
+    /// silhouette).
+    pub contour_weight: f64,
+}
+
+impl Default for FitSettings {
+    fn default() -> Self {
+        FitSettings {
+            cold_iterations: 8,
+            warm_iterations: 5,
+            temporal: 2e-4,
+            sparsity: 1e-3,
+            huber: 0.03,
+            contour_weight: 1.0,
+        }
+    }
+}
+
+/// The fitted state of one frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameState {
+    /// Head pose.
+    pub pose: Pose,
+    /// The 52 expression weights (shapes without geometry stay 0).
+    pub weights: [f64; 52],
+    /// Mean reprojection error over the 468 landmarks, pixels.
+    pub error_px: f64,
+}
+
+/// A rig prepared for fitting: the neutral and the deltas of the shapes that carry geometry.
+pub struct FitModel {
+    neutral: DVector<f64>,
+    /// 3·468 × K: column k is the delta of shape `active[k]`.
+    deltas: DMatrix<f64>,
+    active: Vec<usize>,
+    landmark_weight: Vec<f64>,
+    settings: FitSettings,
+}
+
+/// Interocular distance of a frame's landmarks (eye-corner midpoints), pixels.
+pub fn interocular(points: &[[f32; 3]]) -> f64 {
+    let mid = |a: usize, b: usize| {
+        Vector2::new(
+            f64::from(points[a][0] + points[b][0]) / 2.0,
+            f64::from(points[a][1] + points[b][1]) / 2.0,
+        )
+    };
+    (mid(33, 133) - mid(362, 263)).norm()
+}
+
+impl FitModel {
+    /// Prepares `rig` (478 points; the first 468 are fitted).
+    pub fn new(rig: &Rig, settings: FitSettings) -> Self {
+        let active: Vec<usize> = (0..52)
+            .filter(|&k| !NO_GEOMETRY.contains(&ARKIT[k]) && rig.magnitude(k) > 0.0)
+            .collect();
+        let neutral = DVector::from_fn(3 * VERTICES, |r, _| f64::from(rig.neutral[r / 3][r % 3]));
+        let deltas = DMatrix::from_fn(3 * VERTICES, active.len(), |r, c| {
+            f64::from(rig.deltas[active[c]][r / 3][r % 3])
+        });
+        let mut landmark_weight = vec![1.0; VERTICES];
+        for &i in &topology::FACE_OVAL {
+            landmark_weight[i] = settings.contour_weight;
+        }
+        FitModel {
+            neutral,
+            deltas,
+            active,
+            landmark_weight,
+            settings,
+        }
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &FitSettings {
+        &self.settings
+    }
+
+    /// Model-frame vertex positions for a weight vector (over the active shapes).
+    fn shape(&self, v: &DVector<f64>) -> Vec<Vector3<f64>> {
+        let s = &self.neutral + &self.deltas * v;
+        (0..VERTICES)
+            .map(|i| Vector3::new(s[3 * i], s[3 * i + 1], s[3 * i + 2]))
+            .collect()
+    }
+
+    /// A first pose from the landmarks alone: the neutral aligned to the landmarks lifted into
+    /// 3-D (x, −y, −z pixels) by weighted Procrustes, its scale turned into depth.
+    pub fn initial_pose(&self, camera: &Camera, points: &[[f32; 3]]) -> Pose {
+        let lifted = identity::model_frame(&points[..VERTICES]);
+        let model = self.shape(&DVector::zeros(self.active.len()));
+        let all: Vec<(usize, f32)> = (0..VERTICES).map(|i| (i, 1.0)).collect();
+        let sim = identity::align(&model, &lifted, &all);
+        let centroid = model.iter().fold(Vector3::zeros(), |a, b| a + b) / VERTICES as f64;
+        let image_centroid = sim.apply(centroid);
+        let depth = camera.focal_px / sim.scale.max(1e-9);
+        let at = Vector3::new(
+            (image_centroid.x - camera.cx) * depth / camera.focal_px,
+            (image_centroid.y + camera.cy) * depth / camera.focal_px,
+            -depth,
+        );
+        let r = Rotation3::from_matrix_unchecked(sim.rotation);
+        Pose::from_parts(&r, &(at - r * centroid))
+    }
+
+    /// Fits one frame. `start` is where to begin (a previous frame's state, or `None` for a cold
+    /// start); `prior` the weights the temporal term pulls toward.
+    pub fn fit(
+        &self,
+        camera: &Camera,
+        points: &[[f32; 3]],
+        start: Option<&FrameState>,
+        prior: Option<&[f64; 52]>,
+    ) -> FrameState {
+        let k = self.active.len();
+        let scale = interocular(points).max(1.0);
+        let targets: Vec<Vector2<f64>> = points[..VERTICES]
+            .iter()
+            .map(|p| Vector2::new(f64::from(p[0]), f64::from(p[1])))
+            .collect();
+        let (pose, mut v, iterations) = match start {
+            Some(s) => (
+                s.pose,
+                DVector::from_fn(k, |c, _| s.weights[self.active[c]]),
+                self.settings.warm_iterations,
+            ),
+            None => (
+                self.initial_pose(camera, points),
+                DVector::zeros(k),
+                self.settings.cold_iterations,
+            ),
+        };
+        let prior = prior.map(|p| DVector::from_fn(k, |c, _| p[self.active[c]]));
+        let mut r = pose.rotation();
+        let mut t = pose.translation();
+        for _ in 0..iterations {
+            let shape = self.shape(&v);
+            for _ in 0..2 {
+                self.pose_step(camera, &shape, &targets, scale, &mut r, &mut t);
+            }
+            self.expression_step(camera, &targets, scale, &r, &t, &mut v, prior.as_ref());
+        }
+        let shape = self.shape(&v);
+        let error_px = shape
+            .iter()
+            .zip(&targets)
+            .map(|(p, l)| (camera.project(&(r * p + t)) - l).norm())
+            .sum::<f64>()
+            / VERTICES as f64;
+        let mut weights = [0.0; 52];
+        for (c, &a) in self.active.iter().enumerate() {
+            weights[a] = v[c];
+        }
+        FrameState {
+            pose: Pose::from_parts(&r, &t),
+            weights,
+            error_px,
+        }
+    }
+
+    /// Huber weight of a residual (in interocular units) times the landmark's own weight.
+    fn robust(&self, i: usize, residual: f64) -> f64 {
+        let h = self.settings.huber;
+        let w = if residual <= h { 1.0 } else { h / residual };
+        w * self.landmark_weight[i]
+    }
+
+    fn pose_step(
+        &self,
+        camera: &Camera,
+        shape: &[Vector3<f64>],
+        targets: &[Vector2<f64>],
+        scale: f64,
+        r: &mut Rotation3<f64>,
+        t: &mut Vector3<f64>,
+    ) {
+        let mut h = Matrix6::<f64>::zeros();
+        let mut g = Vector6::<f64>::zeros();
+        for (i, (p, l)) in shape.iter().zip(targets).enumerate() {
+            let rp = *r * p;
+            let x = rp + *t;
+            let res = (camera.project(&x) - l) / scale;
+            let w = self.robust(i, res.norm());
+            let jp = camera.jacobian(&x) / scale;
+            // d x / d ω = −[R p]×, d x / d t = I.
+            let skew = -rp.cross_matrix();
+            let mut j = nalgebra::Matrix2x6::<f64>::zeros();
+            j.fixed_view_mut::<2, 3>(0, 0).copy_from(&(jp * skew));
+            j.fixed_view_mut::<2, 3>(0, 3).copy_from(&jp);
+            h += j.transpose() * j * w;
+            g += j.transpose() * res * w;
+        }
+        for d in 0..6 {
+            h[(d, d)] *= 1.0 + 1e-3;
+            h[(d, d)] += 1e-9;
+        }
+        if let Some(step) = h.cholesky().map(|c| c.solve(&-g)) {
+            let omega = Vector3::new(step[0], step[1], step[2]);
+            *r = Rotation3::new(omega) * *r;
+            *t += Vector3::new(step[3], step[4], step[5]);
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn expression_step(
+        &self,
+        camera: &Camera,
+        targets: &[Vector2<f64>],
+        scale: f64,
+        r: &Rotation3<f64>,
+        t: &Vector3<f64>,
+        v: &mut DVector<f64>,
+        prior: Option<&DVector<f64>>,
+    ) {
+        let k = self.active.len();
+        let shape = self.shape(v);
+        let rm: Matrix3<f64> = *r.matrix();
+        let mut jac = DMatrix::<f64>::zeros(2 * VERTICES, k);
+        let mut res = DVector::<f64>::zeros(2 * VERTICES);
+        for (i, (p, l)) in shape.iter().zip(targets).enumerate() {
+            let x = rm * p + t;
+            let e = (camera.project(&x) - l) / scale;
+            let w = self.robust(i, e.norm()).sqrt();
+            // Rows of d(pixel)/d(model point) = Jπ · R.
+            let jm = camera.jacobian(&x) * rm * (w / scale);
+            let block = self.deltas.rows(3 * i, 3);
+            for row in 0..2 {
+                let coeffs = jm.row(row);
+                for c in 0..k {
+                    jac[(2 * i + row, c)] = coeffs[0] * block[(0, c)]
+                        + coeffs[1] * block[(1, c)]
+                        + coeffs[2] * block[(2, c)];
+                }
+                res[2 * i + row] = e[row] * w;
+            }
+        }
+        let mut h = jac.tr_mul(&jac);
+        let mut g = jac.tr_mul(&res);
+        if let Some(p) = prior {
+            for c in 0..k {
+                h[(c, c)] += self.settings.temporal;
+                g[c] += self.settings.temporal * (v[c] - p[c]);
+            }
+        }
+        for c in 0..k {
+            g[c] += self.settings.sparsity;
+            h[(c, c)] += 1e-9;
+        }
+        // min ½ δᵀHδ + gᵀδ subject to 0 ≤ v + δ ≤ 1, by projected Gauss–Seidel.
+        let mut delta = DVector::<f64>::zeros(k);
+        for _ in 0..40 {
+            let mut moved = 0.0f64;
+            for c in 0..k {
+                let grad = g[c] + h.row(c).dot(&delta.transpose());
+                let next = (delta[c] - grad / h[(c, c)]).clamp(-v[c], 1.0 - v[c]);
+                moved = moved.max((next - delta[c]).abs());
+                delta[c] = next;
+            }
+            if moved < 1e-5 {
+                break;
+            }
+        }
+        *v += delta;
+    }
+}

@@ -1,0 +1,431 @@
+//! The project file: a human-readable RON document with the source video's identity, the
+//! tracking settings, the fitted camera, identity and per-frame performance, and (later) the
+//! user's expression segments. Bulky per-frame landmarks live in a binary sidecar
+//! ([`landmarks`]). The format is described in `docs/PROJECT_FORMAT.md`.
+
+pub mod fingerprint;
+pub mod landmarks;
+pub mod track;
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::fit::{Camera, FrameFit};
+use crate::track::{MeshModel, TrackerSettings};
+
+pub use fingerprint::Fingerprint;
+pub use track::{TrackReport, track_project};
+
+/// The schema version this build writes and the newest it reads.
+pub const SCHEMA: u32 = 1;
+
+/// Errors of loading and saving projects.
+#[derive(Debug, thiserror::Error)]
+pub enum ProjectError {
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The file is not a valid project.
+    #[error("{path}: not a valid moodshift project: {reason}")]
+    Malformed {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with the line and column.
+        reason: String,
+    },
+    /// The file was written by a newer moodshift.
+    #[error(
+        "{path}: written by a newer moodshift (project schema {found}; this build reads up to {SCHEMA}); update moodshift"
+    )]
+    NewerSchema {
+        /// The file.
+        path: PathBuf,
+        /// Its schema version.
+        found: u32,
+    },
+    /// The source video is missing, or is not the one the project was made from.
+    #[error("{0}")]
+    Source(String),
+    /// Tracking failed or was cancelled.
+    #[error(transparent)]
+    Track(#[from] crate::track::TrackError),
+}
+
+/// The source video: where it is and what it was when the project was made.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Source {
+    /// Path of the video, relative to the project file's folder when it was saved (absolute if
+    /// it is on another drive).
+    pub path: PathBuf,
+    /// Size and content hash.
+    pub fingerprint: Fingerprint,
+}
+
+/// What the project records of the video stream.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VideoSummary {
+    /// Coded width, pixels.
+    pub width: u32,
+    /// Coded height, pixels.
+    pub height: u32,
+    /// Number of frames.
+    pub frames: usize,
+    /// Nominal frame rate (numerator, denominator).
+    pub frame_rate: (i32, i32),
+    /// Stream time base (numerator, denominator).
+    pub time_base: (i32, i32),
+    /// Display rotation, degrees counter-clockwise.
+    pub rotation: f64,
+    /// Presentation time of every frame, seconds from the first.
+    pub frame_times: Vec<f64>,
+}
+
+/// The tracker settings, as stored.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Tracking {
+    /// Landmark model: 468 or 478 points.
+    pub landmarks: usize,
+    /// Which face to follow at the start (0 = the largest).
+    pub face_index: usize,
+    /// Minimum face presence score.
+    pub min_presence: f32,
+}
+
+impl Tracking {
+    /// The tracker settings these describe.
+    pub fn settings(&self) -> TrackerSettings {
+        TrackerSettings {
+            model: if self.landmarks == 468 {
+                MeshModel::Mesh468
+            } else {
+                MeshModel::Mesh478
+            },
+            face_index: self.face_index,
+            min_presence: self.min_presence,
+        }
+    }
+
+    /// From tracker settings.
+    pub fn from_settings(s: &TrackerSettings) -> Self {
+        Tracking {
+            landmarks: s.model.points(),
+            face_index: s.face_index,
+            min_presence: s.min_presence,
+        }
+    }
+}
+
+/// The fitted performance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Performance {
+    /// The camera.
+    pub camera: Camera,
+    /// The subject's neutral face: 468 vertices, cm, in the canonical mesh's frame.
+    pub identity: Vec<[f32; 3]>,
+    /// Mean landmark reprojection error over tracked frames, pixels.
+    pub mean_error_px: f64,
+    /// The same as a fraction of the interocular distance.
+    pub mean_error_iod: f64,
+    /// One entry per video frame.
+    pub frames: Vec<FrameFit>,
+}
+
+/// A span of the timeline with a target expression (filled by the editing stages).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    /// First frame.
+    pub start: usize,
+    /// Last frame (inclusive).
+    pub end: usize,
+    /// Target expression name.
+    pub expression: String,
+    /// Strength in [0, 1].
+    pub intensity: f32,
+}
+
+/// A moodshift project.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Project {
+    /// Schema version ([`SCHEMA`]).
+    pub schema: u32,
+    /// The source video.
+    pub source: Source,
+    /// The video stream.
+    pub video: VideoSummary,
+    /// Tracker settings.
+    pub tracking: Tracking,
+    /// The fit, once `moodshift track` has run.
+    pub performance: Option<Performance>,
+    /// Expression segments on the timeline.
+    pub segments: Vec<Segment>,
+    /// Names of the expression mapping models in use.
+    pub mapping_models: Vec<String>,
+}
+
+#[derive(Deserialize)]
+struct Header {
+    schema: u32,
+}
+
+impl Project {
+    /// A new project for a video (probed and fingerprinted), to be saved at `project_path`.
+    pub fn new(
+        video: &Path,
+        project_path: &Path,
+        tracking: TrackerSettings,
+    ) -> Result<Self, ProjectError> {
+        let info = crate::media::probe(video).map_err(|e| ProjectError::Source(e.to_string()))?;
+        let fingerprint = Fingerprint::of(video)?;
+        let first = info.video.frames.pts.first().copied().unwrap_or(0);
+        let tb = info.video.time_base;
+        let frame_times = info
+            .video
+            .frames
+            .pts
+            .iter()
+            .map(|&p| tb.seconds(p - first))
+            .collect();
+        Ok(Project {
+            schema: SCHEMA,
+            source: Source {
+                path: relative_to(video, project_path),
+                fingerprint,
+            },
+            video: VideoSummary {
+                width: info.video.width,
+                height: info.video.height,
+                frames: info.frame_count(),
+                frame_rate: (info.video.avg_frame_rate.num, info.video.avg_frame_rate.den),
+                time_base: (tb.num, tb.den),
+                rotation: info.video.rotation,
+                frame_times,
+            },
+            tracking: Tracking::from_settings(&tracking),
+            performance: None,
+            segments: Vec::new(),
+            mapping_models: Vec::new(),
+        })
+    }
+
+    /// Loads a project; unknown or newer schemas and malformed files give a clear error (with
+    /// the line and column of the problem).
+    pub fn load(path: &Path) -> Result<Self, ProjectError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ProjectError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let malformed = |e: ron::error::SpannedError| ProjectError::Malformed {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        };
+        let header: Header = ron::from_str(&text).map_err(malformed)?;
+        if header.schema > SCHEMA {
+            return Err(ProjectError::NewerSchema {
+                path: path.to_path_buf(),
+                found: header.schema,
+            });
+        }
+        if header.schema == 0 {
+            return Err(ProjectError::Malformed {
+                path: path.to_path_buf(),
+                reason: "schema 0 does not exist".into(),
+            });
+        }
+        ron::from_str(&text).map_err(malformed)
+    }
+
+    /// The RON text of the project: structure indented, each list of numbers on one line and
+    /// each frame of the performance on a line of its own.
+    pub fn to_ron(&self) -> Result<String, ron::Error> {
+        let mut outline = self.clone();
+        let frames = outline
+            .performance
+            .as_mut()
+            .map(|p| std::mem::take(&mut p.frames))
+            .unwrap_or_default();
+        let config = ron::ser::PrettyConfig::new().depth_limit(2);
+        let body = ron::ser::to_string_pretty(&outline, config)?;
+        let mut rows = String::from("frames: [\n");
+        for f in &frames {
+            rows.push_str("            ");
+            rows.push_str(&ron::ser::to_string(f)?);
+            rows.push_str(",\n");
+        }
+        rows.push_str("        ]");
+        let body = if self.performance.is_some() {
+            body.replacen("frames: []", &rows, 1)
+        } else {
+            body
+        };
+        Ok(format!(
+            "// moodshift project (schema {SCHEMA}); format: docs/PROJECT_FORMAT.md\n{body}\n"
+        ))
+    }
+
+    /// Saves atomically: writes a temporary file beside `path`, flushes it, keeps the previous
+    /// version as `path.bak` and renames the new one into place. A crash at any point leaves the
+    /// previous project file whole.
+    pub fn save(&self, path: &Path) -> Result<(), ProjectError> {
+        let temp = self.write_temp(path)?;
+        install(temp, path)
+    }
+
+    /// The first half of [`Project::save`]: the new text, flushed, in a temporary file beside
+    /// `path`.
+    fn write_temp(&self, path: &Path) -> Result<tempfile::NamedTempFile, ProjectError> {
+        use std::io::Write;
+        let io = |source| ProjectError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+        let dir = dir.unwrap_or_else(|| Path::new("."));
+        let mut temp = tempfile::Builder::new()
+            .prefix(".moodshift-project-")
+            .suffix(".partial")
+            .tempfile_in(dir)
+            .map_err(io)?;
+        let text = self.to_ron().map_err(|e| ProjectError::Malformed {
+            path: path.to_path_buf(),
+            reason: format!("cannot be written: {e}"),
+        })?;
+        temp.write_all(text.as_bytes()).map_err(io)?;
+        temp.as_file().sync_all().map_err(io)?;
+        Ok(temp)
+    }
+
+    /// The source video's path, resolved against the project file's folder.
+    pub fn source_path(&self, project_path: &Path) -> PathBuf {
+        let base = project_path.parent().unwrap_or_else(|| Path::new(""));
+        base.join(&self.source.path)
+    }
+
+    /// Checks that the source video is where the project says and unchanged.
+    pub fn verify_source(&self, project_path: &Path) -> Result<PathBuf, ProjectError> {
+        let video = self.source_path(project_path);
+        if !video.exists() {
+            return Err(ProjectError::Source(format!(
+                "the project's video {} is missing (moved or deleted?); put it back or edit \
+                 source.path in {}",
+                video.display(),
+                project_path.display()
+            )));
+        }
+        self.source.fingerprint.check(&video)?;
+        Ok(video)
+    }
+}
+
+/// The second half of [`Project::save`]: keep the old file as `.bak`, rename the new one in.
+fn install(temp: tempfile::NamedTempFile, path: &Path) -> Result<(), ProjectError> {
+    let io = |source| ProjectError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    if path.exists() {
+        std::fs::copy(path, backup_path(path)).map_err(io)?;
+    }
+    temp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
+}
+
+/// `path.bak`: the previous version kept by [`Project::save`].
+pub fn backup_path(path: &Path) -> PathBuf {
+    let mut name = path.as_os_str().to_owned();
+    name.push(".bak");
+    PathBuf::from(name)
+}
+
+/// `video` relative to the folder of `project` when both are on the same root, else absolute.
+fn relative_to(video: &Path, project: &Path) -> PathBuf {
+    let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let video = abs(video);
+    let base = abs(project)
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    let (v, b): (Vec<_>, Vec<_>) = (video.components().collect(), base.components().collect());
+    let common = v.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    if common == 0 {
+        return video;
+    }
+    let mut out = PathBuf::new();
+    for _ in common..b.len() {
+        out.push("..");
+    }
+    for c in &v[common..] {
+        out.push(c);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(dir: &Path) -> (Project, PathBuf) {
+        let video = dir.join("carphone.mp4");
+        std::fs::copy(crate::samples::carphone(), &video).unwrap();
+        let path = dir.join("p.ron");
+        (
+            Project::new(&video, &path, TrackerSettings::default()).unwrap(),
+            path,
+        )
+    }
+
+    #[test]
+    fn a_crash_before_the_rename_leaves_the_old_project_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let (project, path) = sample(dir.path());
+        project.save(&path).unwrap();
+        let before = std::fs::read(&path).unwrap();
+        let mut changed = project.clone();
+        changed.mapping_models.push("new".into());
+        // The process dies after writing the temporary file: it stays behind, unrenamed.
+        let temp = changed.write_temp(&path).unwrap();
+        let left = temp.into_temp_path().keep().unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), before);
+        assert_eq!(Project::load(&path).unwrap(), project);
+        assert!(
+            left.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .ends_with(".partial")
+        );
+        // The next save succeeds and only replaces the project.
+        changed.save(&path).unwrap();
+        assert_eq!(Project::load(&path).unwrap(), changed);
+        assert_eq!(std::fs::read(backup_path(&path)).unwrap(), before);
+    }
+
+    #[test]
+    fn source_path_is_relative_to_the_project() {
+        let dir = tempfile::tempdir().unwrap();
+        let sub = dir.path().join("projects");
+        std::fs::create_dir(&sub).unwrap();
+        let video = dir.path().join("carphone.mp4");
+        std::fs::copy(crate::samples::carphone(), &video).unwrap();
+        let path = sub.join("p.ron");
+        let project = Project::new(&video, &path, TrackerSettings::default()).unwrap();
+        assert_eq!(project.source.path, Path::new("../carphone.mp4"));
+        assert_eq!(
+            std::fs::canonicalize(project.source_path(&path)).unwrap(),
+            std::fs::canonicalize(&video).unwrap()
+        );
+        // The whole folder can move: the relative path still finds the video.
+        project.save(&path).unwrap();
+        let moved = tempfile::tempdir().unwrap();
+        std::fs::rename(&video, moved.path().join("carphone.mp4")).unwrap();
+        std::fs::create_dir(moved.path().join("projects")).unwrap();
+        std::fs::rename(&path, moved.path().join("projects/p.ron")).unwrap();
+        let moved_path = moved.path().join("projects/p.ron");
+        let loaded = Project::load(&moved_path).unwrap();
+        assert!(loaded.verify_source(&moved_path).is_ok());
+    }
+}

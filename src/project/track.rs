@@ -1,0 +1,120 @@
+//! `moodshift track`: landmarks for every frame (into the sidecar, resumable), then the fit of the
+//! whole clip into the project file.
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use super::landmarks::{self, sidecar_path};
+use super::{Performance, Project, ProjectError};
+use crate::face::Template;
+use crate::fit::{FitSettings, fit_clip};
+use crate::track::{FaceLandmarks, Resume, track_frames};
+
+/// What a `track` run did.
+#[derive(Clone, Debug)]
+pub struct TrackReport {
+    /// Frames that were already tracked when the run started (a resumed run).
+    pub resumed_at: usize,
+    /// Frames in the video.
+    pub frames: usize,
+    /// Frames with a face.
+    pub found: usize,
+    /// Mean reprojection error: pixels, and fraction of the interocular distance.
+    pub mean_error: Option<(f64, f64)>,
+    /// Wall time of the fit, milliseconds per frame.
+    pub fit_ms_per_frame: f64,
+}
+
+/// Tracks the project's video (continuing an interrupted run from its sidecar), fits the clip
+/// and saves the project. `progress` gets (frames tracked, total); `cancel` stops the tracking
+/// with the frames so far kept for the next run.
+pub fn track_project(
+    project_path: &Path,
+    progress: &dyn Fn(usize, usize),
+    cancel: &AtomicBool,
+) -> Result<TrackReport, ProjectError> {
+    let mut project = Project::load(project_path)?;
+    let video = project.verify_source(project_path)?;
+    let total = project.video.frames;
+    let settings = project.tracking.settings();
+    let points = settings.model.points();
+    let opened = landmarks::open(
+        &sidecar_path(project_path),
+        points,
+        total,
+        &project.source.fingerprint.sha256,
+    )?;
+    let mut frames = opened.frames;
+    let mut writer = opened.writer;
+    let resumed_at = frames.len();
+    if frames.len() < total {
+        let last = frames
+            .iter()
+            .enumerate()
+            .rev()
+            .find_map(|(i, f)| f.as_ref().map(|f| (i, f.points.clone())));
+        let resume = Resume {
+            frame: frames.len(),
+            last_seen: last.map(|(i, p)| (p, i + 1 == frames.len())),
+        };
+        let mut failure: Option<ProjectError> = None;
+        let result = track_frames(
+            &video,
+            settings,
+            &resume,
+            &mut |index, face: Option<FaceLandmarks>| {
+                let written = writer.append(index, face.as_ref()).and_then(|()| {
+                    if index % 64 == 63 {
+                        writer.flush()
+                    } else {
+                        Ok(())
+                    }
+                });
+                if let Err(e) = written {
+                    failure = Some(e);
+                    return Err(crate::track::TrackError::Inference(
+                        "sidecar write failed".into(),
+                    ));
+                }
+                frames.push(face);
+                Ok(())
+            },
+            progress,
+            cancel,
+        );
+        writer.flush()?;
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        result?;
+    }
+    let found = frames.iter().filter(|f| f.is_some()).count();
+    let start = Instant::now();
+    let views: Vec<Option<&[[f32; 3]]>> = frames
+        .iter()
+        .map(|f| f.as_ref().map(|f| &f.points[..]))
+        .collect();
+    let (w, h) = (project.video.width, project.video.height);
+    let fit = fit_clip(&Template::bundled(), &views, w, h, FitSettings::default());
+    let fit_ms_per_frame = start.elapsed().as_secs_f64() * 1000.0 / total.max(1) as f64;
+    let mean_error = fit.as_ref().and_then(|f| f.mean_error());
+    project.performance = fit.map(|fit| {
+        let (px, iod) = fit.mean_error().unwrap_or((0.0, 0.0));
+        Performance {
+            camera: fit.camera,
+            identity: fit.neutral,
+            mean_error_px: px,
+            mean_error_iod: iod,
+            frames: fit.frames,
+        }
+    });
+    project.save(project_path)?;
+    Ok(TrackReport {
+        resumed_at,
+        frames: total,
+        found,
+        mean_error,
+        fit_ms_per_frame,
+    })
+}
