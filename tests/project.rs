@@ -383,3 +383,23 @@ fn shared_clips_fit_smile_blink_and_agree_with_the_network() {
     );
     assert!(total / 10.0 > 0.5);
 }
+
+#[test]
+fn example_project_loads_and_matches_its_video() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("projects/carphone.ron");
+    let project = Project::load(&path).unwrap();
+    // On a fresh clone the time stamp differs, so this hashes the sample again.
+    let video = project.verify_source(&path).unwrap();
+    assert_eq!(
+        std::fs::canonicalize(video).unwrap(),
+        std::fs::canonicalize(moodshift::samples::carphone()).unwrap()
+    );
+    let perf = project
+        .performance
+        .as_ref()
+        .expect("the example is tracked");
+    assert_eq!(perf.frames.len(), project.video.frames);
+    assert!(perf.mean_error_iod <= 0.015);
+    let csv = curves::render(&project, CurveFormat::Livelink).unwrap();
+    assert_eq!(csv.lines().count(), 121);
+}

@@ -328,9 +328,19 @@ fn install(temp: tempfile::NamedTempFile, path: &Path) -> Result<(), ProjectErro
         path: path.to_path_buf(),
         source,
     };
-    if path.exists() {
-        std::fs::copy(path, backup_path(path)).map_err(io)?;
-    }
+    // The temporary file is private (0600); the project gets the old file's permissions, or
+    // the usual 0644 for a new one.
+    let permissions = match std::fs::metadata(path) {
+        Ok(meta) => {
+            std::fs::copy(path, backup_path(path)).map_err(io)?;
+            meta.permissions()
+        }
+        Err(_) => {
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::Permissions::from_mode(0o644)
+        }
+    };
+    temp.as_file().set_permissions(permissions).map_err(io)?;
     temp.persist(path).map_err(|e| io(e.error))?;
     Ok(())
 }
@@ -384,6 +394,13 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let (project, path) = sample(dir.path());
         project.save(&path).unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+        assert_eq!(
+            mode & 0o777,
+            0o644,
+            "a new project is readable like any document"
+        );
         let before = std::fs::read(&path).unwrap();
         let mut changed = project.clone();
         changed.mapping_models.push("new".into());
