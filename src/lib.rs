@@ -4,11 +4,13 @@
 //! media → track → fit → project → mapping → transform → render/composite → export.
 //! The media and tracking stages exist so far (see `docs/ARCHITECTURE.md`).
 
+pub mod appearance;
 pub mod bench;
 pub mod export;
 pub mod face;
 pub mod fit;
 pub mod media;
 pub mod project;
+pub mod render;
 pub mod samples;
 pub mod track;

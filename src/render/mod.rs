@@ -1,0 +1,179 @@
+//! The face renderer: the fitted mesh under a frame's pose and camera, rasterised on the CPU into
+//! coverage, depth, normal and UV passes ([`raster`]) and shaded with the SH lighting model of
+//! [`shading`].
+
+pub mod raster;
+pub mod shading;
+
+use nalgebra::Vector3;
+
+use crate::face::topology::Template;
+use crate::fit::{Camera, Pose};
+pub use raster::{Passes, ScreenMesh, rasterize};
+pub use shading::{Lighting, sh_basis};
+
+/// Smooth vertex normals (area-weighted) of a mesh, unit length, oriented like the triangles'
+/// winding.
+pub fn vertex_normals(positions: &[Vector3<f64>], triangles: &[[u32; 3]]) -> Vec<Vector3<f64>> {
+    let mut n = vec![Vector3::zeros(); positions.len()];
+    for t in triangles {
+        let [a, b, c] = t.map(|i| i as usize);
+        let face = (positions[b] - positions[a]).cross(&(positions[c] - positions[a]));
+        for v in [a, b, c] {
+            n[v] += face;
+        }
+    }
+    n.into_iter()
+        .map(|v| v.try_normalize(1e-12).unwrap_or_else(Vector3::z))
+        .collect()
+}
+
+/// Renders the face mesh `shape` (at least 468 points, cm, model frame) under `pose` and
+/// `camera` into a `width` × `height` image's passes. Normals are in the camera frame, z toward
+/// the viewer; UVs are the canonical mesh's.
+pub fn render_face(
+    template: &Template,
+    shape: &[[f32; 3]],
+    pose: &Pose,
+    camera: &Camera,
+    width: u32,
+    height: u32,
+) -> Passes {
+    let r = pose.rotation();
+    let t = pose.translation();
+    let cam: Vec<Vector3<f64>> = shape[..468]
+        .iter()
+        .map(|p| r * Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) + t)
+        .collect();
+    let normals = vertex_normals(&cam, &template.triangles);
+    // The canonical mesh winds its triangles so that normals face out of the face; make sure of
+    // it at the nose tip, which always faces the camera more than away from it.
+    let nose = crate::face::topology::NOSE_TIP;
+    let flip = normals[nose].dot(&-cam[nose]) < 0.0;
+    let xy: Vec<[f32; 2]> = cam
+        .iter()
+        .map(|p| {
+            let q = camera.project(p);
+            [q.x as f32, q.y as f32]
+        })
+        .collect();
+    let depth: Vec<f32> = cam.iter().map(|p| (-p.z) as f32).collect();
+    let normals: Vec<[f32; 3]> = normals
+        .iter()
+        .map(|n| {
+            let n = if flip { -n } else { *n };
+            [n.x as f32, n.y as f32, n.z as f32]
+        })
+        .collect();
+    let mesh = ScreenMesh {
+        xy: &xy,
+        depth: &depth,
+        normals: &normals,
+        uvs: &template.mesh.uvs,
+        triangles: &template.triangles,
+    };
+    rasterize(&mesh, width, height)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tilted_quad_interpolates_uv_perspective_correctly() {
+        // A square 20 cm wide in the plane z = −50 − 0.5 x (tilted), u along x, v along y.
+        let camera = Camera::centred(400.0, 200, 200);
+        let corners = [(-10.0, -10.0), (10.0, -10.0), (10.0, 10.0), (-10.0, 10.0)];
+        let cam: Vec<Vector3<f64>> = corners
+            .iter()
+            .map(|&(x, y)| Vector3::new(x, y, -50.0 - 0.5 * x))
+            .collect();
+        let xy: Vec<[f32; 2]> = cam
+            .iter()
+            .map(|p| {
+                let q = camera.project(p);
+                [q.x as f32, q.y as f32]
+            })
+            .collect();
+        let depth: Vec<f32> = cam.iter().map(|p| (-p.z) as f32).collect();
+        let normals = vec![[0.0, 0.0, 1.0]; 4];
+        let uvs: Vec<[f32; 2]> = corners
+            .iter()
+            .map(|&(x, y)| [((x + 10.0) / 20.0) as f32, ((y + 10.0) / 20.0) as f32])
+            .collect();
+        let triangles = [[0, 1, 2], [0, 2, 3]];
+        let mesh = ScreenMesh {
+            xy: &xy,
+            depth: &depth,
+            normals: &normals,
+            uvs: &uvs,
+            triangles: &triangles,
+        };
+        let passes = rasterize(&mesh, 200, 200);
+        let mut checked = 0;
+        for py in (20..180).step_by(7) {
+            for px in (20..180).step_by(7) {
+                let i = py * 200 + px;
+                if passes.coverage[i] < 1.0 {
+                    continue;
+                }
+                // The ray through the pixel centre meets the plane at depth d.
+                let (u, v) = (px as f64 + 0.5 - 100.0, 100.0 - (py as f64 + 0.5));
+                // x = u d / f, z = −d, z = −50 − 0.5 x → d = 50 / (1 − 0.5 u / f).
+                let d = 50.0 / (1.0 - 0.5 * u / 400.0);
+                let (x, y) = (u * d / 400.0, v * d / 400.0);
+                assert!(
+                    (f64::from(passes.depth[i]) - d).abs() < 1e-3 * d,
+                    "depth at {px},{py}"
+                );
+                assert!((f64::from(passes.uv[i][0]) - (x + 10.0) / 20.0).abs() < 1e-3);
+                assert!((f64::from(passes.uv[i][1]) - (y + 10.0) / 20.0).abs() < 1e-3);
+                checked += 1;
+            }
+        }
+        assert!(checked > 200, "{checked}");
+        // Anti-aliased edges: pixels on the silhouette are partly covered.
+        let partial = passes
+            .coverage
+            .iter()
+            .filter(|&&c| c > 0.0 && c < 1.0)
+            .count();
+        assert!(partial > 100, "{partial}");
+    }
+
+    #[test]
+    fn the_frontal_face_faces_the_camera() {
+        let template = Template::bundled();
+        let camera = Camera::centred(800.0, 400, 400);
+        let pose = Pose {
+            rotation_deg: [0.0; 3],
+            translation_cm: [0.0, 0.0, -40.0],
+        };
+        let passes = render_face(
+            &template,
+            &template.mesh.positions,
+            &pose,
+            &camera,
+            400,
+            400,
+        );
+        let covered = passes.coverage.iter().filter(|&&c| c > 0.0).count();
+        assert!(covered > 20_000, "{covered}");
+        // The centre of the image (near the nose) faces the viewer and sits about 40 cm away.
+        let i = 200 * 400 + 200;
+        assert!(passes.coverage[i] == 1.0);
+        assert!(passes.normal[i][2] > 0.8, "{:?}", passes.normal[i]);
+        assert!((passes.depth[i] - 40.0).abs() < 8.0, "{}", passes.depth[i]);
+        // The mouth and eye openings are holes.
+        let mouth = template.mesh.positions[13];
+        let q = camera.project(
+            &(pose.apply(&Vector3::new(
+                f64::from(mouth[0]),
+                f64::from(mouth[1] - 0.1),
+                f64::from(mouth[2]),
+            ))),
+        );
+        let at = (q.y as usize) * 400 + q.x as usize;
+        assert!(passes.coverage[at] < 1.0, "mouth opening covered");
+    }
+}

@@ -1,0 +1,234 @@
+//! The CPU rasteriser: a z-buffered triangle mesh into per-pixel passes — coverage (anti-aliased
+//! at the silhouette from four rotated-grid samples per pixel), camera depth, smooth normal and
+//! texture coordinate, all interpolated perspective-correctly. Rows are split into bands that
+//! rayon renders in parallel, each band walking only the triangles that reach it.
+
+use rayon::prelude::*;
+
+/// A mesh in screen space.
+#[derive(Clone, Copy, Debug)]
+pub struct ScreenMesh<'a> {
+    /// Image position of each vertex, pixels (x right, y down).
+    pub xy: &'a [[f32; 2]],
+    /// Camera depth of each vertex (distance along the view axis, > 0).
+    pub depth: &'a [f32],
+    /// Unit normal of each vertex in the camera frame (z toward the viewer).
+    pub normals: &'a [[f32; 3]],
+    /// Texture coordinate of each vertex.
+    pub uvs: &'a [[f32; 2]],
+    /// Triangles (vertex indices).
+    pub triangles: &'a [[u32; 3]],
+}
+
+/// Per-pixel results, row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Passes {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// Fraction of the pixel the mesh covers, 0 … 1.
+    pub coverage: Vec<f32>,
+    /// Camera depth of the visible surface (`f32::INFINITY` where empty).
+    pub depth: Vec<f32>,
+    /// Unit normal of the visible surface, camera frame (zero where empty).
+    pub normal: Vec<[f32; 3]>,
+    /// Texture coordinate of the visible surface (zero where empty).
+    pub uv: Vec<[f32; 2]>,
+}
+
+/// Sample positions inside a pixel (rotated grid).
+const SAMPLES: [[f32; 2]; 4] = [
+    [0.375, 0.125],
+    [0.875, 0.375],
+    [0.625, 0.875],
+    [0.125, 0.625],
+];
+const BAND: u32 = 16;
+
+struct Prepared {
+    /// Screen positions.
+    p: [[f32; 2]; 3],
+    /// 1 / depth of each corner.
+    inv_depth: [f32; 3],
+    /// 1 / (twice the signed area).
+    inv_area: f32,
+    /// Bounding box in pixels (x0, y0, x1, y1), inclusive.
+    bbox: [i32; 4],
+}
+
+fn prepare(mesh: &ScreenMesh, t: [u32; 3], width: u32, height: u32) -> Option<Prepared> {
+    let idx = t.map(|i| i as usize);
+    if idx
+        .iter()
+        .any(|&i| i >= mesh.xy.len() || mesh.depth[i] <= 0.0)
+    {
+        return None;
+    }
+    let p = idx.map(|i| mesh.xy[i]);
+    let area =
+        (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (p[1][1] - p[0][1]);
+    if area.abs() < 1e-12 || !area.is_finite() {
+        return None;
+    }
+    let x0 = p.iter().map(|q| q[0]).fold(f32::MAX, f32::min).floor() as i32;
+    let x1 = p.iter().map(|q| q[0]).fold(f32::MIN, f32::max).ceil() as i32;
+    let y0 = p.iter().map(|q| q[1]).fold(f32::MAX, f32::min).floor() as i32;
+    let y1 = p.iter().map(|q| q[1]).fold(f32::MIN, f32::max).ceil() as i32;
+    let bbox = [
+        x0.max(0),
+        y0.max(0),
+        x1.min(width as i32 - 1),
+        y1.min(height as i32 - 1),
+    ];
+    if bbox[0] > bbox[2] || bbox[1] > bbox[3] {
+        return None;
+    }
+    Some(Prepared {
+        p,
+        inv_depth: idx.map(|i| 1.0 / mesh.depth[i]),
+        inv_area: 1.0 / area,
+        bbox,
+    })
+}
+
+impl Prepared {
+    /// Screen-space barycentric coordinates of a point.
+    fn barycentric(&self, x: f32, y: f32) -> [f32; 3] {
+        let [a, b, c] = self.p;
+        let w0 = ((b[0] - x) * (c[1] - y) - (c[0] - x) * (b[1] - y)) * self.inv_area;
+        let w1 = ((c[0] - x) * (a[1] - y) - (a[0] - x) * (c[1] - y)) * self.inv_area;
+        [w0, w1, 1.0 - w0 - w1]
+    }
+
+    /// Perspective-correct weights from screen-space ones, and 1 / depth.
+    fn perspective(&self, w: [f32; 3]) -> ([f32; 3], f32) {
+        let q = [
+            w[0] * self.inv_depth[0],
+            w[1] * self.inv_depth[1],
+            w[2] * self.inv_depth[2],
+        ];
+        let inv = q[0] + q[1] + q[2];
+        ([q[0] / inv, q[1] / inv, q[2] / inv], inv)
+    }
+}
+
+/// Rasterises `mesh` into a `width` × `height` image.
+pub fn rasterize(mesh: &ScreenMesh, width: u32, height: u32) -> Passes {
+    let n = (width * height) as usize;
+    let prepared: Vec<(usize, Prepared)> = mesh
+        .triangles
+        .iter()
+        .enumerate()
+        .filter_map(|(k, &t)| prepare(mesh, t, width, height).map(|p| (k, p)))
+        .collect();
+    let mut passes = Passes {
+        width,
+        height,
+        coverage: vec![0.0; n],
+        depth: vec![f32::INFINITY; n],
+        normal: vec![[0.0; 3]; n],
+        uv: vec![[0.0; 2]; n],
+    };
+    let w = width as usize;
+    let band_px = BAND as usize * w;
+    passes
+        .coverage
+        .par_chunks_mut(band_px)
+        .zip(passes.depth.par_chunks_mut(band_px))
+        .zip(passes.normal.par_chunks_mut(band_px))
+        .zip(passes.uv.par_chunks_mut(band_px))
+        .enumerate()
+        .for_each(|(band, (((coverage, depth), normal), uv))| {
+            let y_start = band as i32 * BAND as i32;
+            let rows = (coverage.len() / w) as i32;
+            render_band(
+                mesh, &prepared, w, y_start, rows, coverage, depth, normal, uv,
+            );
+        });
+    passes
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_band(
+    mesh: &ScreenMesh,
+    prepared: &[(usize, Prepared)],
+    w: usize,
+    y_start: i32,
+    rows: i32,
+    coverage: &mut [f32],
+    depth: &mut [f32],
+    normal: &mut [[f32; 3]],
+    uv: &mut [[f32; 2]],
+) {
+    let y_end = y_start + rows - 1;
+    let samples = coverage.len() * SAMPLES.len();
+    // Per sample: 1 / depth of the nearest surface (0 = empty) and its triangle.
+    let mut nearest = vec![0.0f32; samples];
+    let mut owner = vec![u32::MAX; samples];
+    let mut touched = false;
+    for (slot, (_, tri)) in prepared.iter().enumerate() {
+        let [x0, y0, x1, y1] = tri.bbox;
+        if y1 < y_start || y0 > y_end {
+            continue;
+        }
+        touched = true;
+        for y in y0.max(y_start)..=y1.min(y_end) {
+            for x in x0..=x1 {
+                let pixel = (y - y_start) as usize * w + x as usize;
+                for (s, off) in SAMPLES.iter().enumerate() {
+                    let b = tri.barycentric(x as f32 + off[0], y as f32 + off[1]);
+                    if b[0] < 0.0 || b[1] < 0.0 || b[2] < 0.0 {
+                        continue;
+                    }
+                    let inv =
+                        b[0] * tri.inv_depth[0] + b[1] * tri.inv_depth[1] + b[2] * tri.inv_depth[2];
+                    let k = pixel * SAMPLES.len() + s;
+                    if inv > nearest[k] {
+                        nearest[k] = inv;
+                        owner[k] = slot as u32;
+                    }
+                }
+            }
+        }
+    }
+    if !touched {
+        return;
+    }
+    for pixel in 0..coverage.len() {
+        let ks = pixel * SAMPLES.len()..(pixel + 1) * SAMPLES.len();
+        let covered = owner[ks.clone()].iter().filter(|&&o| o != u32::MAX).count();
+        if covered == 0 {
+            continue;
+        }
+        coverage[pixel] = covered as f32 / SAMPLES.len() as f32;
+        // The front-most sample's triangle, evaluated at the pixel centre.
+        let front = ks
+            .filter(|&k| owner[k] != u32::MAX)
+            .max_by(|&a, &b| nearest[a].total_cmp(&nearest[b]))
+            .expect("a covered sample");
+        let (tri_index, tri) = &prepared[owner[front] as usize];
+        let (x, y) = (
+            (pixel % w) as f32 + 0.5,
+            (pixel / w) as i32 as f32 + y_start as f32 + 0.5,
+        );
+        let (pw, inv) = tri.perspective(tri.barycentric(x, y));
+        depth[pixel] = 1.0 / inv.max(1e-12);
+        let t = mesh.triangles[*tri_index].map(|i| i as usize);
+        let mut nrm = [0.0f32; 3];
+        let mut tex = [0.0f32; 2];
+        for (corner, &v) in t.iter().enumerate() {
+            for (acc, &x) in nrm.iter_mut().zip(&mesh.normals[v]) {
+                *acc += pw[corner] * x;
+            }
+            for (acc, &x) in tex.iter_mut().zip(&mesh.uvs[v]) {
+                *acc += pw[corner] * x;
+            }
+        }
+        let len = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2])
+            .sqrt()
+            .max(1e-12);
+        normal[pixel] = nrm.map(|c| c / len);
+        uv[pixel] = tex;
+    }
+}
