@@ -117,8 +117,34 @@ enum Command {
         #[arg(long)]
         overwrite: bool,
     },
+    /// Re-render one frame of a tracked project with its tracked expression (estimating the
+    /// clip's lighting and albedo first): frame | static albedo | dynamic texture | difference.
+    Render {
+        /// The project file.
+        project: PathBuf,
+        /// Frame number (presentation order, from 0).
+        #[arg(long)]
+        frame: usize,
+        /// The PNG to write.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Tracked frames from the start of the clip the lighting and albedo are estimated from.
+        #[arg(long, default_value_t = 20)]
+        estimate_frames: usize,
+        /// Albedo texture side in texels.
+        #[arg(long, default_value_t = 512)]
+        texture_size: usize,
+        /// Also write the frame's render passes (colour, coverage, depth, normals, UV) as a
+        /// multi-layer EXR.
+        #[arg(long)]
+        passes: Option<PathBuf>,
+        /// Replace the output when it exists.
+        #[arg(long)]
+        overwrite: bool,
+    },
     /// Run the pipeline on the bundled sample: out/demo.mp4, the project out/demo.ron (tracked
-    /// and fitted) and its curves out/demo.livelink.csv.
+    /// and fitted), its curves out/demo.livelink.csv and frame 60 re-rendered in
+    /// out/demo.render.png.
     Demo {
         /// Where to write the result.
         #[arg(short, long, default_value = "out/demo.mp4")]
@@ -225,6 +251,29 @@ fn run(command: Command) -> anyhow::Result<()> {
             format,
             overwrite,
         } => run_curves(&project, &output, format, overwrite),
+        Command::Render {
+            project,
+            frame,
+            output,
+            estimate_frames,
+            texture_size,
+            passes,
+            overwrite,
+        } => {
+            let settings = moodshift::appearance::clip::AppearanceSettings {
+                frames: estimate_frames,
+                texture_size: texture_size.clamp(16, 8192),
+                ..Default::default()
+            };
+            run_render(
+                &project,
+                frame,
+                &output,
+                &settings,
+                passes.as_deref(),
+                overwrite,
+            )
+        }
         Command::Demo { output } => {
             let sample = moodshift::samples::demo_clip();
             if !sample.exists() {
@@ -245,6 +294,10 @@ fn run(command: Command) -> anyhow::Result<()> {
             run_track(&project)?;
             let curves = output.with_extension("livelink.csv");
             run_curves(&project, &curves, CurveFormat::Livelink, true)?;
+            // The renderer: lighting and albedo, and one frame re-rendered with its expression.
+            let settings = moodshift::appearance::clip::AppearanceSettings::default();
+            let render = output.with_extension("render.png");
+            run_render(&project, 60, &render, &settings, None, true)?;
             Ok(())
         }
         Command::Bench(options) => {
@@ -362,6 +415,47 @@ fn run_curves(
     out.commit()?;
     let frames = loaded.performance.map_or(0, |p| p.frames.len());
     println!("{}: {frames} frames of curves", output.display());
+    Ok(())
+}
+
+fn run_render(
+    project: &Path,
+    frame: usize,
+    output: &Path,
+    settings: &moodshift::appearance::clip::AppearanceSettings,
+    passes: Option<&Path>,
+    overwrite: bool,
+) -> anyhow::Result<()> {
+    use moodshift::appearance::clip::{ProjectRenderer, save_appearance, side_by_side};
+    let out = moodshift::media::OutputFile::create(output, &[project], overwrite)?;
+    let exr_out = passes
+        .map(|p| moodshift::media::OutputFile::create(p, &[project], overwrite))
+        .transpose()?;
+    let mut renderer = ProjectRenderer::open(project, settings)?;
+    let r = renderer.render(frame)?;
+    side_by_side(&r)
+        .save_with_format(out.temp_path(), image::ImageFormat::Png)
+        .with_context(|| format!("writing {}", output.display()))?;
+    out.commit()?;
+    if let Some(exr_out) = exr_out {
+        let a = &renderer.appearance;
+        let colour = moodshift::appearance::frames::shade_passes(&r.passes, &a.lighting, &a.albedo);
+        moodshift::render::exr_passes::write_passes(exr_out.temp_path(), &r.passes, &colour)
+            .map_err(anyhow::Error::msg)?;
+        let path = exr_out.commit()?;
+        println!("{}: colour, depth, normal and uv layers", path.display());
+    }
+    save_appearance(project, &renderer)?;
+    println!(
+        "{}: frame {frame}: face PSNR {:.2} dB with the static albedo, {:.2} dB with the dynamic \
+         texture ({} face pixels); lighting and albedo from {} frames in {:.0} ms",
+        output.display(),
+        r.psnr_albedo,
+        r.psnr_dynamic,
+        r.passes.coverage.iter().filter(|&&c| c >= 1.0).count(),
+        renderer.estimated_from.len(),
+        renderer.estimate_ms
+    );
     Ok(())
 }
 

@@ -26,6 +26,7 @@ fn every_command_has_help() {
         &["new", "--help"],
         &["track", "--help"],
         &["curves", "--help"],
+        &["render", "--help"],
     ] {
         let o = moodshift(cmd);
         assert!(o.status.success(), "{cmd:?}");
@@ -124,6 +125,8 @@ fn transcode_and_demo_write_their_outputs() {
     assert_eq!(project.performance.unwrap().frames.len(), 120);
     let curves = std::fs::read_to_string(demo.with_extension("livelink.csv")).unwrap();
     assert_eq!(curves.lines().count(), 121);
+    let render = image::open(demo.with_extension("render.png")).unwrap();
+    assert_eq!((render.width(), render.height()), (4 * 480, 480));
 }
 
 #[test]

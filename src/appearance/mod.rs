@@ -9,6 +9,10 @@
 //! ratio of its samples' colours to their shading. Lighting carries the channel's mean albedo
 //! (the product is all a camera sees); albedo is stored relative to it.
 
+pub mod clip;
+pub mod frames;
+pub mod texture;
+
 use nalgebra::{SMatrix, SVector};
 
 use crate::render::shading::{Lighting, sh_basis};

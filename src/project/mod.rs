@@ -136,6 +136,21 @@ pub struct Performance {
     pub frames: Vec<FrameFit>,
 }
 
+/// The clip's appearance (`moodshift render` estimates it): SH lighting and the albedo texture
+/// beside the project.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AppearanceRecord {
+    /// Nine SH coefficients per colour channel (R, G, B), the channel's mean albedo folded in.
+    pub lighting: [[f32; 9]; 3],
+    /// The albedo texture (EXR, linear float RGB), relative to the project's folder; a PNG
+    /// preview sits beside it.
+    pub albedo: PathBuf,
+    /// Texels per side.
+    pub texture_size: usize,
+    /// Frames the estimate used.
+    pub estimated_from: Vec<usize>,
+}
+
 /// A span of the timeline with a target expression (filled by the editing stages).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Segment {
@@ -162,6 +177,9 @@ pub struct Project {
     pub tracking: Tracking,
     /// The fit, once `moodshift track` has run.
     pub performance: Option<Performance>,
+    /// Lighting and albedo, once estimated.
+    #[serde(default)]
+    pub appearance: Option<AppearanceRecord>,
     /// Expression segments on the timeline.
     pub segments: Vec<Segment>,
     /// Names of the expression mapping models in use.
@@ -208,6 +226,7 @@ impl Project {
             },
             tracking: Tracking::from_settings(&tracking),
             performance: None,
+            appearance: None,
             segments: Vec::new(),
             mapping_models: Vec::new(),
         })

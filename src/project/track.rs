@@ -99,6 +99,8 @@ pub fn track_project(
     let fit = fit_clip(&Template::bundled(), &views, w, h, FitSettings::default());
     let fit_ms_per_frame = start.elapsed().as_secs_f64() * 1000.0 / total.max(1) as f64;
     let mean_error = fit.as_ref().and_then(|f| f.mean_error());
+    // A new fit invalidates an earlier appearance estimate (it was made on the old mesh).
+    project.appearance = None;
     project.performance = fit.map(|fit| {
         let (px, iod) = fit.mean_error().unwrap_or((0.0, 0.0));
         Performance {

@@ -2,6 +2,7 @@
 //! coverage, depth, normal and UV passes ([`raster`]) and shaded with the SH lighting model of
 //! [`shading`].
 
+pub mod exr_passes;
 pub mod raster;
 pub mod shading;
 
@@ -113,7 +114,9 @@ mod tests {
         let mut checked = 0;
         for py in (20..180).step_by(7) {
             for px in (20..180).step_by(7) {
-                let i = py * 200 + px;
+                let Some(i) = passes.index(px as u32, py as u32) else {
+                    continue;
+                };
                 if passes.coverage[i] < 1.0 {
                     continue;
                 }
@@ -160,7 +163,7 @@ mod tests {
         let covered = passes.coverage.iter().filter(|&&c| c > 0.0).count();
         assert!(covered > 20_000, "{covered}");
         // The centre of the image (near the nose) faces the viewer and sits about 40 cm away.
-        let i = 200 * 400 + 200;
+        let i = passes.index(200, 200).unwrap();
         assert!(passes.coverage[i] == 1.0);
         assert!(passes.normal[i][2] > 0.8, "{:?}", passes.normal[i]);
         assert!((passes.depth[i] - 40.0).abs() < 8.0, "{}", passes.depth[i]);
@@ -173,7 +176,9 @@ mod tests {
                 f64::from(mouth[2]),
             ))),
         );
-        let at = (q.y as usize) * 400 + q.x as usize;
+        let at = passes.index(q.x as u32, q.y as u32).unwrap();
         assert!(passes.coverage[at] < 1.0, "mouth opening covered");
+        // The passes cover the face's rectangle only.
+        assert!(passes.width < 400 && passes.height < 400);
     }
 }

@@ -20,12 +20,20 @@ pub struct ScreenMesh<'a> {
     pub triangles: &'a [[u32; 3]],
 }
 
-/// Per-pixel results, row-major.
+/// Per-pixel results over the rectangle of the frame the mesh covers (row-major; pixel `i` is
+/// frame pixel `(x0 + i % width, y0 + i / width)`), so a face costs what it covers, not what the
+/// frame measures.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Passes {
-    /// Width, pixels.
+    /// Frame size, pixels.
+    pub frame_size: (u32, u32),
+    /// Left edge of the rectangle in the frame.
+    pub x0: u32,
+    /// Top edge of the rectangle in the frame.
+    pub y0: u32,
+    /// Rectangle width, pixels.
     pub width: u32,
-    /// Height, pixels.
+    /// Rectangle height, pixels.
     pub height: u32,
     /// Fraction of the pixel the mesh covers, 0 … 1.
     pub coverage: Vec<f32>,
@@ -35,6 +43,21 @@ pub struct Passes {
     pub normal: Vec<[f32; 3]>,
     /// Texture coordinate of the visible surface (zero where empty).
     pub uv: Vec<[f32; 2]>,
+}
+
+impl Passes {
+    /// Frame coordinates of pixel `i`.
+    pub fn frame_xy(&self, i: usize) -> (u32, u32) {
+        let w = self.width as usize;
+        (self.x0 + (i % w) as u32, self.y0 + (i / w) as u32)
+    }
+
+    /// The pixel at frame coordinates, if inside the rectangle.
+    pub fn index(&self, x: u32, y: u32) -> Option<usize> {
+        let inside =
+            x >= self.x0 && y >= self.y0 && x < self.x0 + self.width && y < self.y0 + self.height;
+        inside.then(|| ((y - self.y0) * self.width + (x - self.x0)) as usize)
+    }
 }
 
 /// Sample positions inside a pixel (rotated grid).
@@ -113,25 +136,49 @@ impl Prepared {
     }
 }
 
-/// Rasterises `mesh` into a `width` × `height` image.
+/// Rasterises `mesh` into a `width` × `height` frame (passes cover the mesh's rectangle).
 pub fn rasterize(mesh: &ScreenMesh, width: u32, height: u32) -> Passes {
-    let n = (width * height) as usize;
     let prepared: Vec<(usize, Prepared)> = mesh
         .triangles
         .iter()
         .enumerate()
         .filter_map(|(k, &t)| prepare(mesh, t, width, height).map(|p| (k, p)))
         .collect();
+    let (mut x0, mut y0, mut x1, mut y1) = (i32::MAX, i32::MAX, -1, -1);
+    for (_, t) in &prepared {
+        x0 = x0.min(t.bbox[0]);
+        y0 = y0.min(t.bbox[1]);
+        x1 = x1.max(t.bbox[2]);
+        y1 = y1.max(t.bbox[3]);
+    }
+    let (rx, ry, rw, rh) = if x1 < x0 {
+        (0, 0, 0, 0)
+    } else {
+        (
+            x0 as u32,
+            y0 as u32,
+            (x1 - x0 + 1) as u32,
+            (y1 - y0 + 1) as u32,
+        )
+    };
+    let n = (rw * rh) as usize;
     let mut passes = Passes {
-        width,
-        height,
+        frame_size: (width, height),
+        x0: rx,
+        y0: ry,
+        width: rw,
+        height: rh,
         coverage: vec![0.0; n],
         depth: vec![f32::INFINITY; n],
         normal: vec![[0.0; 3]; n],
         uv: vec![[0.0; 2]; n],
     };
-    let w = width as usize;
+    if n == 0 {
+        return passes;
+    }
+    let w = rw as usize;
     let band_px = BAND as usize * w;
+    let origin = (rx as i32, ry as i32);
     passes
         .coverage
         .par_chunks_mut(band_px)
@@ -140,27 +187,43 @@ pub fn rasterize(mesh: &ScreenMesh, width: u32, height: u32) -> Passes {
         .zip(passes.uv.par_chunks_mut(band_px))
         .enumerate()
         .for_each(|(band, (((coverage, depth), normal), uv))| {
-            let y_start = band as i32 * BAND as i32;
+            let y_start = origin.1 + band as i32 * BAND as i32;
             let rows = (coverage.len() / w) as i32;
-            render_band(
-                mesh, &prepared, w, y_start, rows, coverage, depth, normal, uv,
-            );
+            let out = BandOut {
+                coverage,
+                depth,
+                normal,
+                uv,
+            };
+            render_band(mesh, &prepared, w, origin.0, y_start, rows, out);
         });
     passes
 }
 
-#[allow(clippy::too_many_arguments)]
+struct BandOut<'a> {
+    coverage: &'a mut [f32],
+    depth: &'a mut [f32],
+    normal: &'a mut [[f32; 3]],
+    uv: &'a mut [[f32; 2]],
+}
+
+/// Renders rows `y_start ..` (frame coordinates) of a band whose pixels start at frame column
+/// `x_origin`, `w` pixels wide.
 fn render_band(
     mesh: &ScreenMesh,
     prepared: &[(usize, Prepared)],
     w: usize,
+    x_origin: i32,
     y_start: i32,
     rows: i32,
-    coverage: &mut [f32],
-    depth: &mut [f32],
-    normal: &mut [[f32; 3]],
-    uv: &mut [[f32; 2]],
+    out: BandOut,
 ) {
+    let BandOut {
+        coverage,
+        depth,
+        normal,
+        uv,
+    } = out;
     let y_end = y_start + rows - 1;
     let samples = coverage.len() * SAMPLES.len();
     // Per sample: 1 / depth of the nearest surface (0 = empty) and its triangle.
@@ -175,7 +238,7 @@ fn render_band(
         touched = true;
         for y in y0.max(y_start)..=y1.min(y_end) {
             for x in x0..=x1 {
-                let pixel = (y - y_start) as usize * w + x as usize;
+                let pixel = (y - y_start) as usize * w + (x - x_origin) as usize;
                 for (s, off) in SAMPLES.iter().enumerate() {
                     let b = tri.barycentric(x as f32 + off[0], y as f32 + off[1]);
                     if b[0] < 0.0 || b[1] < 0.0 || b[2] < 0.0 {
@@ -209,8 +272,8 @@ fn render_band(
             .expect("a covered sample");
         let (tri_index, tri) = &prepared[owner[front] as usize];
         let (x, y) = (
-            (pixel % w) as f32 + 0.5,
-            (pixel / w) as i32 as f32 + y_start as f32 + 0.5,
+            (pixel % w) as f32 + x_origin as f32 + 0.5,
+            (pixel / w) as f32 + y_start as f32 + 0.5,
         );
         let (pw, inv) = tri.perspective(tri.barycentric(x, y));
         depth[pixel] = 1.0 / inv.max(1e-12);
