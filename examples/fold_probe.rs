@@ -15,32 +15,6 @@ use moodshift::face::calibrated::Calibrated;
 use moodshift::face::check;
 use moodshift::face::rig::{self, Rig};
 
-fn normal(p: &[[f32; 3]], t: [u32; 3]) -> [f32; 3] {
-    let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
-    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-    [
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    ]
-}
-
-fn worst_cos(template: &Template, rig: &Rig, n0: &[[f32; 3]], w: &[f32]) -> f32 {
-    let shape = rig.linear_shape(w);
-    template
-        .triangles
-        .iter()
-        .zip(n0)
-        .map(|(t, a)| {
-            let b = normal(&shape, *t);
-            (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
-                / ((a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-                    * (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt())
-        })
-        .fold(f32::MAX, f32::min)
-}
-
 fn recognised(net: &BlendshapeNet, rig: &Rig, k: usize) -> bool {
     let base = check::scores(net, rig, &[0.0; 52]).expect("network");
     let s = check::scores(net, rig, &check::single(k, 1.0)).expect("network");
@@ -82,15 +56,11 @@ fn main() -> Result<()> {
     let mut frozen: Vec<String> = Vec::new();
     for round in 0..40 {
         let rig = Rig::build(&template, &table);
-        let n0: Vec<[f32; 3]> = template
-            .triangles
-            .iter()
-            .map(|&t| normal(&rig.neutral, t))
-            .collect();
+        let worst_cos = |w: &[f32]| rig.worst_normal_cosine(&rig.linear_shape(w));
         let mut blame: BTreeMap<String, f32> = BTreeMap::new();
         let mut folds = 0;
         for w in &vectors {
-            let c = worst_cos(&template, &rig, &n0, w);
+            let c = worst_cos(w);
             if c > 0.0 {
                 continue;
             }
@@ -100,8 +70,7 @@ fn main() -> Result<()> {
                     let k = rig::index(&side).expect("name");
                     let mut v = w.clone();
                     v[k] = 0.0;
-                    *blame.entry(name.clone()).or_default() +=
-                        worst_cos(&template, &rig, &n0, &v) - c;
+                    *blame.entry(name.clone()).or_default() += worst_cos(&v) - c;
                 }
             }
         }

@@ -143,16 +143,7 @@ fn blendshape_network_matches_the_tflite_runtime() {
     }
 }
 
-fn normal(p: &[[f32; 3]], t: [u32; 3]) -> [f32; 3] {
-    let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
-    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-    [
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    ]
-}
+use moodshift::face::rig::triangle_normal as normal;
 
 #[test]
 fn no_triangle_inverts_for_random_weights() {

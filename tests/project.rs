@@ -12,18 +12,24 @@ use moodshift::fit::Presence;
 use moodshift::project::{self, Project, ProjectError, landmarks, track_project};
 use moodshift::track::TrackerSettings;
 
+/// A new, untracked project `name.ron` for a copy of the carphone sample in `dir`.
+fn carphone_project(dir: &Path, name: &str) -> PathBuf {
+    let video = dir.join("carphone.mp4");
+    std::fs::copy(moodshift::samples::carphone(), &video).unwrap();
+    let path = dir.join(format!("{name}.ron"));
+    Project::new(&video, &path, TrackerSettings::default())
+        .unwrap()
+        .save(&path)
+        .unwrap();
+    path
+}
+
 /// A tracked project of the carphone sample in its own folder (made once per test binary).
 fn tracked() -> &'static (tempfile::TempDir, PathBuf) {
     static TRACKED: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
     TRACKED.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
-        let video = dir.path().join("carphone.mp4");
-        std::fs::copy(moodshift::samples::carphone(), &video).unwrap();
-        let path = dir.path().join("carphone.ron");
-        Project::new(&video, &path, TrackerSettings::default())
-            .unwrap()
-            .save(&path)
-            .unwrap();
+        let path = carphone_project(dir.path(), "carphone");
         let never = AtomicBool::new(false);
         track_project(&path, &|_, _| {}, &never).unwrap();
         (dir, path)
@@ -198,13 +204,7 @@ fn curves_export_one_row_per_frame_in_each_format() {
 #[test]
 fn interrupted_tracking_resumes_with_the_same_landmarks() {
     let dir = tempfile::tempdir().unwrap();
-    let video = dir.path().join("carphone.mp4");
-    std::fs::copy(moodshift::samples::carphone(), &video).unwrap();
-    let path = dir.path().join("resume.ron");
-    Project::new(&video, &path, TrackerSettings::default())
-        .unwrap()
-        .save(&path)
-        .unwrap();
+    let path = carphone_project(dir.path(), "resume");
     let cancel = AtomicBool::new(false);
     let stop_at_50 = |done: usize, _| {
         if done >= 50 {

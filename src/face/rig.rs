@@ -58,7 +58,8 @@ pub struct Rig {
 /// accepts before it scales a combination back.
 pub const FOLD_GUARD_COS: f32 = 0.05;
 
-fn normal(p: &[[f32; 3]], t: [u32; 3]) -> [f32; 3] {
+/// The (unnormalised) normal of triangle `t` of `p`.
+pub fn triangle_normal(p: &[[f32; 3]], t: [u32; 3]) -> [f32; 3] {
     let (a, b, c) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
     let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
     let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
@@ -75,7 +76,7 @@ impl Rig {
         self.triangles
             .iter()
             .map(|&t| {
-                let (a, b) = (normal(&self.neutral, t), normal(shape, t));
+                let (a, b) = (triangle_normal(&self.neutral, t), triangle_normal(shape, t));
                 let dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
                 let len = |n: [f32; 3]| (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
                 dot / (len(a) * len(b)).max(1e-20)
