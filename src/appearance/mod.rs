@@ -20,7 +20,8 @@ use crate::render::shading::{Lighting, sh_basis};
 /// One face pixel.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sample {
-    /// Linear RGB in 0 … 1.
+    /// The video's RGB (as decoded, gamma-encoded) scaled to 0 … 1; the lighting model is
+    /// fitted in that space, which is what re-rendering has to reproduce.
     pub colour: [f32; 3],
     /// Unit normal, camera frame.
     pub normal: [f32; 3],

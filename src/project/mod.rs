@@ -142,8 +142,8 @@ pub struct Performance {
 pub struct AppearanceRecord {
     /// Nine SH coefficients per colour channel (R, G, B), the channel's mean albedo folded in.
     pub lighting: [[f32; 9]; 3],
-    /// The albedo texture (EXR, linear float RGB), relative to the project's folder; a PNG
-    /// preview sits beside it.
+    /// The albedo texture (EXR, float RGB in the video's colour space), relative to the
+    /// project's folder; a PNG preview sits beside it.
     pub albedo: PathBuf,
     /// Texels per side.
     pub texture_size: usize,
