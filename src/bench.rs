@@ -242,6 +242,8 @@ pub struct TrackBenchRow {
     pub fit_clip_ms: f64,
     /// Track (478) and fit end to end, frames per second.
     pub track_fit_fps: f64,
+    /// Re-rendering one frame with its fitted expression (passes, shading, composite), ms.
+    pub render_ms: f64,
 }
 
 /// Tracks the demo clip scaled onto 640×480 / 1280×720 canvases (or `options.input`).
@@ -294,9 +296,9 @@ pub fn run_tracking(options: &BenchOptions) -> anyhow::Result<Vec<TrackBenchRow>
             }
             ms[k] = best;
         }
-        let (fit_frame_ms, fit_clip_ms) = match &last_track {
+        let (fit_frame_ms, fit_clip_ms, render_ms) = match &last_track {
             Some(t) => bench_fit(t)?,
-            None => (0.0, 0.0),
+            None => (0.0, 0.0, 0.0),
         };
         rows.push(TrackBenchRow {
             clip: name,
@@ -308,13 +310,15 @@ pub fn run_tracking(options: &BenchOptions) -> anyhow::Result<Vec<TrackBenchRow>
             fit_frame_ms,
             fit_clip_ms,
             track_fit_fps: 1000.0 / (ms[1] + fit_clip_ms).max(1e-9),
+            render_ms,
         });
     }
     Ok(rows)
 }
 
-/// Fits a tracked clip: (warm per-frame fit, whole clip fit per frame), ms.
-fn bench_fit(track: &crate::track::VideoTrack) -> anyhow::Result<(f64, f64)> {
+/// Fits a tracked clip and re-renders its frames: (warm per-frame fit, whole clip fit per frame,
+/// render per frame), ms.
+fn bench_fit(track: &crate::track::VideoTrack) -> anyhow::Result<(f64, f64, f64)> {
     use crate::face::{Template, rig::Rig};
     use crate::fit::{FitModel, FitSettings, fit_clip};
     let frames: Vec<Option<&[[f32; 3]]>> = track
@@ -341,14 +345,35 @@ fn bench_fit(track: &crate::track::VideoTrack) -> anyhow::Result<(f64, f64)> {
         fitted += 1;
     }
     let frame_ms = start.elapsed().as_secs_f64() * 1e3 / fitted.max(1) as f64;
-    Ok((frame_ms, clip_ms))
+    // Rendering: every fitted frame's mesh into passes, shaded and composited into a frame-sized
+    // image (a flat albedo: the cost does not depend on the texture's content).
+    let rig = Rig::for_subject(&template, &fit.neutral);
+    let albedo = crate::appearance::texture::TextureMap {
+        size: 512,
+        texels: vec![[1.0; 3]; 512 * 512],
+    };
+    let lighting = crate::render::Lighting::ambient(0.7);
+    let mut canvas = image::RgbImage::new(w, h);
+    let mut rendered = 0usize;
+    let start = Instant::now();
+    for f in &fit.frames {
+        let Some(pose) = f.pose else { continue };
+        let passes =
+            crate::render::render_face(&template, &rig.shape(&f.weights), &pose, &fit.camera, w, h);
+        crate::appearance::frames::composite_into(&mut canvas, &passes, &lighting, &albedo);
+        rendered += 1;
+    }
+    let render_ms = start.elapsed().as_secs_f64() * 1e3 / rendered.max(1) as f64;
+    Ok((frame_ms, clip_ms, render_ms))
 }
 
 /// Prints tracking rows as a table.
 pub fn print_tracking(rows: &[TrackBenchRow]) {
-    println!("tracking and fitting, whole video pass (decode thread + tracking thread), per frame");
     println!(
-        "{:<14} {:>6} {:>14} {:>14} {:>10} {:>13} {:>11} {:>11} {:>14}",
+        "tracking, fitting and rendering, whole video pass (decode thread + tracking thread), per frame"
+    );
+    println!(
+        "{:<14} {:>6} {:>14} {:>14} {:>10} {:>13} {:>11} {:>11} {:>14} {:>12}",
         "clip",
         "frames",
         "468: ms/frame",
@@ -357,11 +382,12 @@ pub fn print_tracking(rows: &[TrackBenchRow]) {
         "478 load ms",
         "fit ms/fr",
         "clip fit ms",
-        "track+fit fps"
+        "track+fit fps",
+        "render ms/fr"
     );
     for r in rows {
         println!(
-            "{:<14} {:>6} {:>14.2} {:>14.2} {:>10} {:>13.0} {:>11.2} {:>11.2} {:>14.1}",
+            "{:<14} {:>6} {:>14.2} {:>14.2} {:>10} {:>13.0} {:>11.2} {:>11.2} {:>14.1} {:>12.2}",
             r.clip,
             r.frames,
             r.ms_468,
@@ -370,7 +396,8 @@ pub fn print_tracking(rows: &[TrackBenchRow]) {
             r.load_ms_478,
             r.fit_frame_ms,
             r.fit_clip_ms,
-            r.track_fit_fps
+            r.track_fit_fps,
+            r.render_ms
         );
     }
 }
