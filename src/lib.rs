@@ -9,6 +9,7 @@ pub mod bench;
 pub mod export;
 pub mod face;
 pub mod fit;
+pub mod mapping;
 pub mod media;
 pub mod project;
 pub mod render;
