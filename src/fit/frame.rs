@@ -34,6 +34,11 @@ pub struct FitSettings {
     /// Weight of the face-contour landmarks relative to the others (they slide along the
     /// silhouette).
     pub contour_weight: f64,
+    /// Weight of the lip landmarks' relative depth (MediaPipe's z against the nose tip), meant to
+    /// tell lips pushed forward (pucker, funnel) from lips drawn together. Off by default: on
+    /// the clips at hand MediaPipe's z made pucker agree less with the blendshape network
+    /// (MEAD happy r 0.77 → 0.62 at weight 0.1, docs/BENCHMARKS.md).
+    pub depth_weight: f64,
 }
 
 impl Default for FitSettings {
@@ -45,6 +50,7 @@ impl Default for FitSettings {
             sparsity: 1e-3,
             huber: 0.03,
             contour_weight: 1.0,
+            depth_weight: 0.0,
         }
     }
 }
@@ -67,6 +73,8 @@ pub struct FitModel {
     deltas: DMatrix<f64>,
     active: Vec<usize>,
     landmark_weight: Vec<f64>,
+    /// The lip contour vertices whose relative depth is fitted.
+    depth_vertices: Vec<usize>,
     settings: FitSettings,
 }
 
@@ -95,11 +103,21 @@ impl FitModel {
         for &i in &topology::FACE_OVAL {
             landmark_weight[i] = settings.contour_weight;
         }
+        let mut depth_vertices: Vec<usize> = topology::OUTER_LIP_UPPER
+            .iter()
+            .chain(&topology::OUTER_LIP_LOWER)
+            .chain(&topology::INNER_LIP_UPPER)
+            .chain(&topology::INNER_LIP_LOWER)
+            .copied()
+            .collect();
+        depth_vertices.sort_unstable();
+        depth_vertices.dedup();
         FitModel {
             neutral,
             deltas,
             active,
             landmark_weight,
+            depth_vertices,
             settings,
         }
     }
@@ -171,7 +189,16 @@ impl FitModel {
             for _ in 0..2 {
                 self.pose_step(camera, &shape, &targets, scale, &mut r, &mut t);
             }
-            self.expression_step(camera, &targets, scale, &r, &t, &mut v, prior.as_ref());
+            self.expression_step(
+                camera,
+                &targets,
+                points,
+                scale,
+                &r,
+                &t,
+                &mut v,
+                prior.as_ref(),
+            );
         }
         let shape = self.shape(&v);
         let error_px = shape
@@ -239,6 +266,7 @@ impl FitModel {
         &self,
         camera: &Camera,
         targets: &[Vector2<f64>],
+        points: &[[f32; 3]],
         scale: f64,
         r: &Rotation3<f64>,
         t: &Vector3<f64>,
@@ -269,6 +297,9 @@ impl FitModel {
         }
         let mut h = jac.tr_mul(&jac);
         let mut g = jac.tr_mul(&res);
+        if self.settings.depth_weight > 0.0 {
+            self.add_depth_terms(camera, points, scale, &rm, t, &shape, &mut h, &mut g);
+        }
         if let Some(p) = prior {
             for c in 0..k {
                 h[(c, c)] += self.settings.temporal;
@@ -294,5 +325,125 @@ impl FitModel {
             }
         }
         *v += delta;
+    }
+
+    /// Adds the lip landmarks' relative-depth residuals to the normal equations: the model's
+    /// depth of each lip vertex relative to the nose tip, in pixels at the nose's distance,
+    /// against MediaPipe's relative z (more negative = closer).
+    #[allow(clippy::too_many_arguments)]
+    fn add_depth_terms(
+        &self,
+        camera: &Camera,
+        points: &[[f32; 3]],
+        scale: f64,
+        rm: &Matrix3<f64>,
+        t: &Vector3<f64>,
+        shape: &[Vector3<f64>],
+        h: &mut DMatrix<f64>,
+        g: &mut DVector<f64>,
+    ) {
+        let k = self.active.len();
+        let nose = topology::NOSE_TIP;
+        let reference = rm * shape[nose] + t;
+        let depth = (-reference.z).max(1e-6);
+        let px_per_cm = camera.focal_px / depth;
+        let w = self.settings.depth_weight.sqrt();
+        let ref_row = rm.row(2);
+        let ref_block = self.deltas.rows(3 * nose, 3);
+        let mut row = DVector::<f64>::zeros(k);
+        for &i in &self.depth_vertices {
+            let x = rm * shape[i] + t;
+            let predicted = px_per_cm * (x.z - reference.z);
+            let observed = -f64::from(points[i][2] - points[nose][2]);
+            let e = w * (predicted - observed) / scale;
+            let block = self.deltas.rows(3 * i, 3);
+            for c in 0..k {
+                let dz = (0..3)
+                    .map(|a| ref_row[a] * (block[(a, c)] - ref_block[(a, c)]))
+                    .sum::<f64>();
+                row[c] = w * px_per_cm * dz / scale;
+            }
+            *h += &row * row.transpose();
+            *g += &row * e;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::face::Template;
+
+    /// Landmarks of a rig shape seen by `camera` at `pose`, with MediaPipe-style z (pixels at the
+    /// nose's distance, more negative = closer).
+    fn landmarks(rig: &Rig, weights: &[f32], camera: &Camera, pose: &Pose) -> Vec<[f32; 3]> {
+        let shape = rig.linear_shape(weights);
+        let cam: Vec<Vector3<f64>> = shape
+            .iter()
+            .map(|p| {
+                pose.apply(&Vector3::new(
+                    f64::from(p[0]),
+                    f64::from(p[1]),
+                    f64::from(p[2]),
+                ))
+            })
+            .collect();
+        let nose = cam[topology::NOSE_TIP];
+        let px_per_cm = camera.focal_px / -nose.z;
+        cam.iter()
+            .map(|x| {
+                let q = camera.project(x);
+                [q.x as f32, q.y as f32, (-(x.z - nose.z) * px_per_cm) as f32]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_rendered_expression_is_recovered_with_and_without_the_depth_term() {
+        let template = Template::bundled();
+        let rig = Rig::canonical(&template);
+        let camera = Camera::centred(900.0, 640, 480);
+        let pose = Pose {
+            rotation_deg: [12.0, -4.0, 3.0],
+            translation_cm: [1.0, -0.5, -45.0],
+        };
+        let mut truth = [0f32; 52];
+        for (name, w) in [
+            ("mouthPucker", 0.6),
+            ("eyeBlinkLeft", 0.8),
+            ("browInnerUp", 0.5),
+        ] {
+            truth[crate::face::rig::index(name).unwrap()] = w;
+        }
+        let points = landmarks(&rig, &truth, &camera, &pose);
+        for depth_weight in [0.0, 0.5] {
+            let model = FitModel::new(
+                &rig,
+                FitSettings {
+                    depth_weight,
+                    cold_iterations: 20,
+                    ..FitSettings::default()
+                },
+            );
+            let fit = model.fit(&camera, &points, None, None);
+            assert!(
+                fit.error_px < 0.3,
+                "depth {depth_weight}: error {}",
+                fit.error_px
+            );
+            for (k, &w) in truth.iter().enumerate() {
+                if w > 0.0 {
+                    assert!(
+                        (fit.weights[k] - f64::from(w)).abs() < 0.15,
+                        "depth {depth_weight}: {} = {} (truth {w})",
+                        ARKIT[k],
+                        fit.weights[k]
+                    );
+                }
+            }
+            for k in 0..3 {
+                assert!((fit.pose.rotation_deg[k] - pose.rotation_deg[k]).abs() < 1.0);
+            }
+        }
     }
 }
