@@ -264,7 +264,7 @@ mod tests {
         };
         let mut last = EpochLosses::default();
         let net = CycleGan::train(&xs, &ys, &settings, &mut |_, l| last = l).unwrap();
-        let (held_x, _) = domains(&mut Rng::new(99), 100);
+        let (held_x, held_y) = domains(&mut Rng::new(99), 100);
         let mapped: Vec<Vec<f32>> = held_x.iter().map(|x| net.g.forward(x)).collect();
         let mean = |v: &[Vec<f32>], k: usize| v.iter().map(|s| s[k]).sum::<f32>() / v.len() as f32;
         let rise0 = mean(&mapped, 0) - mean(&held_x, 0);
@@ -277,8 +277,17 @@ mod tests {
             })
             .sum::<f32>()
             / held_x.len() as f32;
+        // The target discriminator takes the mapped samples for real ones.
+        let score =
+            |v: &[Vec<f32>]| v.iter().map(|s| net.d_y.forward(s)[0]).sum::<f32>() / v.len() as f32;
+        let (fake, real) = (score(&mapped), score(&held_y));
         eprintln!(
-            "rise dim 0 {rise0:.3}, dim 5 {rise5:.3}, held-out cycle L1 {cycle:.4}, last {last:?}"
+            "rise dim 0 {rise0:.3}, dim 5 {rise5:.3}, held-out cycle L1 {cycle:.4}, \
+             D_Y mapped {fake:.3} real {real:.3}, last {last:?}"
+        );
+        assert!(
+            (fake - real).abs() < 0.15,
+            "D_Y: mapped {fake} vs real {real}"
         );
         assert!(rise0 > 0.3, "the mapped samples should smile: {rise0}");
         assert!(
