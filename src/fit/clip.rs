@@ -22,6 +22,7 @@ use super::frame::{FitModel, FitSettings, FrameState, VERTICES, interocular};
 use super::pose::Pose;
 use crate::face::rig::Rig;
 use crate::face::topology::Template;
+use crate::face::transfer::transfer;
 use crate::face::{CanonicalMesh, identity};
 
 /// Longest gap (frames) that is filled by interpolation.
@@ -115,10 +116,20 @@ pub fn fit_clip(
     let estimate = identity::estimate_neutral(&seen, &CanonicalMesh::bundled())?;
     let mut neutral = estimate.neutral;
     let keys = keyframes(frames);
-    let focal = choose_focal(template, &neutral, frames, &keys, width, height, settings);
+    // The generic rig is built once; each identity round only transfers its deltas.
+    let generic = Rig::canonical(template);
+    let subject_rig = |neutral: &[[f32; 3]]| transfer(template, &generic, neutral);
+    let focal = choose_focal(
+        &subject_rig(&neutral),
+        frames,
+        &keys,
+        width,
+        height,
+        settings,
+    );
     let camera = Camera::centred(focal, width, height);
     for _ in 0..IDENTITY_ROUNDS {
-        let rig = Rig::for_subject(template, &neutral);
+        let rig = subject_rig(&neutral);
         let model = FitModel::new(&rig, settings);
         let states: Vec<(usize, FrameState)> = keys
             .par_iter()
@@ -126,8 +137,7 @@ pub fn fit_clip(
             .collect();
         neutral = refine_identity(template, &neutral, &rig, &camera, frames, &states);
     }
-    let rig = Rig::for_subject(template, &neutral);
-    let model = FitModel::new(&rig, settings);
+    let model = FitModel::new(&subject_rig(&neutral), settings);
     let eyes = super::gaze::eye_angles(frames);
     let mut out = Vec::with_capacity(frames.len());
     let mut previous: Option<FrameState> = None;
@@ -210,15 +220,14 @@ fn keyframe_error(
 
 /// Focal length by grid search over 0.5–4 × the image's long side.
 fn choose_focal(
-    template: &Template,
-    neutral: &[[f32; 3]],
+    rig: &Rig,
     frames: &[Option<&[[f32; 3]]>],
     keys: &[usize],
     width: u32,
     height: u32,
     settings: FitSettings,
 ) -> f64 {
-    let model = FitModel::new(&Rig::for_subject(template, neutral), settings);
+    let model = FitModel::new(rig, settings);
     // Every other keyframe: the curve is smooth and this is the clip fit's largest fixed cost.
     let keys: Vec<usize> = keys.iter().step_by(2).copied().collect();
     let keys = &keys[..];
@@ -250,23 +259,31 @@ fn refine_identity(
 ) -> Vec<[f32; 3]> {
     let mut correction = vec![Vector3::<f64>::zeros(); VERTICES];
     let reg = 0.01;
-    let shapes: Vec<Vec<[f32; 3]>> = states
+    // Per keyframe, once: its shape, landmarks, interocular scale and pose.
+    let keys: Vec<_> = states
         .iter()
-        .map(|(_, s)| rig.linear_shape(&s.weights.map(|x| x as f32)))
+        .map(|(k, s)| {
+            let points = frames[*k].expect("key");
+            (
+                rig.linear_shape(&s.weights.map(|x| x as f32)),
+                points,
+                interocular(points).max(1.0),
+                s.pose.rotation(),
+                s.pose.translation(),
+            )
+        })
         .collect();
     for (i, c) in correction.iter_mut().enumerate() {
         let mut h = Matrix3::<f64>::identity() * reg;
         let mut g = Vector3::<f64>::zeros();
-        for ((k, state), shape) in states.iter().zip(&shapes) {
-            let points = frames[*k].expect("key");
-            let scale = interocular(points).max(1.0);
+        for (shape, points, scale, r, t) in &keys {
+            let scale = *scale;
             let p = Vector3::new(
                 f64::from(shape[i][0]),
                 f64::from(shape[i][1]),
                 f64::from(shape[i][2]),
             );
-            let r = state.pose.rotation();
-            let x = r * p + state.pose.translation();
+            let x = r * p + t;
             let target = nalgebra::Vector2::new(f64::from(points[i][0]), f64::from(points[i][1]));
             let e = (camera.project(&x) - target) / scale;
             let j = camera.jacobian(&x) * r.matrix() / scale;

@@ -194,8 +194,8 @@ impl FitModel {
                 &targets,
                 points,
                 scale,
-                &r,
-                &t,
+                &(r, t),
+                &shape,
                 &mut v,
                 prior.as_ref(),
             );
@@ -268,13 +268,12 @@ impl FitModel {
         targets: &[Vector2<f64>],
         points: &[[f32; 3]],
         scale: f64,
-        r: &Rotation3<f64>,
-        t: &Vector3<f64>,
+        (r, t): &(Rotation3<f64>, Vector3<f64>),
+        shape: &[Vector3<f64>],
         v: &mut DVector<f64>,
         prior: Option<&DVector<f64>>,
     ) {
         let k = self.active.len();
-        let shape = self.shape(v);
         let rm: Matrix3<f64> = *r.matrix();
         let mut jac = DMatrix::<f64>::zeros(2 * VERTICES, k);
         let mut res = DVector::<f64>::zeros(2 * VERTICES);
@@ -298,7 +297,7 @@ impl FitModel {
         let mut h = jac.tr_mul(&jac);
         let mut g = jac.tr_mul(&res);
         if self.settings.depth_weight > 0.0 {
-            self.add_depth_terms(camera, points, scale, &rm, t, &shape, &mut h, &mut g);
+            self.add_depth_terms(camera, points, scale, &rm, t, shape, &mut h, &mut g);
         }
         if let Some(p) = prior {
             for c in 0..k {
