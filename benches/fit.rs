@@ -13,11 +13,7 @@ fn fitting(c: &mut Criterion) {
     let clip = moodshift::samples::demo_clip();
     let track = track_video(&clip, TrackerSettings::default(), &|_, _| {}, &never).expect("track");
     let (w, h) = (track.info.video.width, track.info.video.height);
-    let frames: Vec<Option<&[[f32; 3]]>> = track
-        .frames
-        .iter()
-        .map(|f| f.as_ref().map(|f| &f.points[..]))
-        .collect();
+    let frames: Vec<Option<&[[f32; 3]]>> = moodshift::track::point_sets(&track.frames);
     let template = Template::bundled();
     let fit = fit_clip(&template, &frames, w, h, FitSettings::default()).expect("fit");
     let model = FitModel::new(

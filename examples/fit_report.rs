@@ -40,11 +40,7 @@ fn main() -> anyhow::Result<()> {
             &|_, _| {},
             &never,
         )?;
-        let frames: Vec<Option<&[[f32; 3]]>> = t
-            .frames
-            .iter()
-            .map(|f| f.as_ref().map(|f| &f.points[..]))
-            .collect();
+        let frames: Vec<Option<&[[f32; 3]]>> = moodshift::track::point_sets(&t.frames);
         let (w, h) = (t.info.video.width, t.info.video.height);
         let start = Instant::now();
         let Some(fit) = fit_clip(&template, &frames, w, h, FitSettings::default()) else {

@@ -321,11 +321,7 @@ pub fn run_tracking(options: &BenchOptions) -> anyhow::Result<Vec<TrackBenchRow>
 fn bench_fit(track: &crate::track::VideoTrack) -> anyhow::Result<(f64, f64, f64)> {
     use crate::face::{Template, rig::Rig};
     use crate::fit::{FitModel, FitSettings, fit_clip};
-    let frames: Vec<Option<&[[f32; 3]]>> = track
-        .frames
-        .iter()
-        .map(|f| f.as_ref().map(|f| &f.points[..]))
-        .collect();
+    let frames: Vec<Option<&[[f32; 3]]>> = crate::track::point_sets(&track.frames);
     let template = Template::bundled();
     let (w, h) = (track.info.video.width, track.info.video.height);
     let start = Instant::now();

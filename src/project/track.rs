@@ -91,10 +91,7 @@ pub fn track_project(
     }
     let found = frames.iter().filter(|f| f.is_some()).count();
     let start = Instant::now();
-    let views: Vec<Option<&[[f32; 3]]>> = frames
-        .iter()
-        .map(|f| f.as_ref().map(|f| &f.points[..]))
-        .collect();
+    let views: Vec<Option<&[[f32; 3]]>> = crate::track::point_sets(&frames);
     let (w, h) = (project.video.width, project.video.height);
     let fit = fit_clip(&Template::bundled(), &views, w, h, FitSettings::default());
     let fit_ms_per_frame = start.elapsed().as_secs_f64() * 1000.0 / total.max(1) as f64;

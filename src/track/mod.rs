@@ -152,6 +152,14 @@ impl VideoTrack {
     }
 }
 
+/// Each frame's landmark points (`None` where no face was found), the form the fit reads.
+pub fn point_sets(frames: &[Option<FaceLandmarks>]) -> Vec<Option<&[[f32; 3]]>> {
+    frames
+        .iter()
+        .map(|f| f.as_ref().map(|f| &f.points[..]))
+        .collect()
+}
+
 /// Tracks the face through a whole video: decoding on its own thread, tracking in this one.
 /// `progress` is called with (frames done, frames total); setting `cancel` stops the pass.
 pub fn track_video(
