@@ -15,3 +15,4 @@ pub mod project;
 pub mod render;
 pub mod samples;
 pub mod track;
+pub mod transform;

@@ -282,9 +282,11 @@ fn personal_model_from_mead_clips_beside_the_prototype_model() {
     let cut = p.video.frames * 7 / 10;
     p.segments.push(Segment {
         start: 0,
-        end: cut - 1,
+        end: cut,
         expression: "neutral".into(),
         intensity: 1.0,
+        ease_in: 0,
+        ease_out: 0,
         source: Some("neutral".into()),
     });
     p.save(neutral_project).unwrap();

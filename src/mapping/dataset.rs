@@ -195,7 +195,7 @@ pub fn frames_showing(
     labelled
         .iter()
         .filter(|(_, e)| *e == expression)
-        .flat_map(|(s, _)| (s.start..=s.end).filter_map(tracked))
+        .flat_map(|(s, _)| (s.start..s.end).filter_map(tracked))
         .collect()
 }
 

@@ -151,21 +151,115 @@ pub struct AppearanceRecord {
     pub estimated_from: Vec<usize>,
 }
 
-/// A span of the timeline with a target expression (filled by the editing stages).
+/// A span of the timeline with a target expression.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Segment {
     /// First frame.
     pub start: usize,
-    /// Last frame (inclusive).
+    /// One past the last frame: the segment covers frames `[start, end)`.
     pub end: usize,
     /// Target expression name.
     pub expression: String,
-    /// Strength in [0, 1].
+    /// Strength in [0, 1]: the share of the transformed change `v* − v` applied.
     pub intensity: f32,
+    /// Frames over which the change fades in at the start.
+    #[serde(default)]
+    pub ease_in: usize,
+    /// Frames over which the change fades out at the end.
+    #[serde(default)]
+    pub ease_out: usize,
     /// The expression the subject shows in these frames, when known (a label for training
-    /// expression models, and the mapping's source domain).
+    /// expression models, and the mapping's source domain); none or `auto`: detected.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
+}
+
+impl Segment {
+    /// Whether the segment covers `frame`.
+    pub fn contains(&self, frame: usize) -> bool {
+        (self.start..self.end).contains(&frame)
+    }
+}
+
+/// Checks a timeline: every segment non-empty, inside the video's `frames`, with intensity in
+/// [0, 1] and eases that fit, and no two overlapping. The message names the offending segments
+/// (numbered from 1 in start order).
+pub fn check_segments(segments: &[Segment], frames: usize) -> Result<(), String> {
+    let mut order: Vec<usize> = (0..segments.len()).collect();
+    order.sort_by_key(|&i| (segments[i].start, segments[i].end));
+    for &i in &order {
+        let s = &segments[i];
+        let name = format!("segment {} ({}–{})", i + 1, s.start, s.end);
+        if s.start >= s.end {
+            return Err(format!(
+                "{name}: it ends before it starts (end is one past the last frame)"
+            ));
+        }
+        if s.end > frames {
+            return Err(format!("{name}: the video has only {frames} frames"));
+        }
+        if !(0.0..=1.0).contains(&s.intensity) {
+            return Err(format!("{name}: intensity {} is outside 0–1", s.intensity));
+        }
+        if s.ease_in + s.ease_out > s.end - s.start {
+            return Err(format!(
+                "{name}: ease-in {} + ease-out {} frames are longer than the segment's {}",
+                s.ease_in,
+                s.ease_out,
+                s.end - s.start
+            ));
+        }
+    }
+    for pair in order.windows(2) {
+        let (a, b) = (&segments[pair[0]], &segments[pair[1]]);
+        if b.start < a.end {
+            return Err(format!(
+                "segment {} ({}–{}) overlaps segment {} ({}–{}); segments may touch but not overlap",
+                pair[0] + 1,
+                a.start,
+                a.end,
+                pair[1] + 1,
+                b.start,
+                b.end
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Settings of the expression transformation (Eq. 6), as stored with the project.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TransformSettings {
+    /// Half-width k of the smoothing window (frames −k … k around each frame; the paper: 1).
+    pub window: usize,
+    /// Weight α of the lip-correction term (the paper: 1000; our units: cm).
+    pub alpha: f64,
+    /// Mesh vertices whose 3-D positions the lip term holds (the paper: the four bounding the
+    /// lips in the middle — MediaPipe ids 0, 13, 14, 17).
+    pub key_vertices: Vec<usize>,
+}
+
+impl Default for TransformSettings {
+    fn default() -> Self {
+        TransformSettings {
+            window: 1,
+            alpha: 1000.0,
+            key_vertices: vec![0, 13, 14, 17],
+        }
+    }
+}
+
+/// The transformed weights v* of every frame, cached with what they were computed from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TransformedCurves {
+    /// SHA-256 over the segments, the settings, the models and the tracked weights; a cache
+    /// whose fingerprint differs from the project's current one is stale.
+    pub fingerprint: String,
+    /// Per segment (in the project's order), the source expression used (given or detected).
+    pub sources: Vec<String>,
+    /// One entry per video frame: the 52 output weights (the tracked ones outside segments),
+    /// empty where the face is absent.
+    pub frames: Vec<Vec<f32>>,
 }
 
 /// A moodshift project.
@@ -188,6 +282,12 @@ pub struct Project {
     pub segments: Vec<Segment>,
     /// Names of the expression mapping models in use.
     pub mapping_models: Vec<String>,
+    /// Settings of the expression transformation.
+    #[serde(default)]
+    pub transform: TransformSettings,
+    /// The transformed curves, when computed (`moodshift curves --transformed`, export).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transformed: Option<TransformedCurves>,
 }
 
 #[derive(Deserialize)]
@@ -233,6 +333,8 @@ impl Project {
             appearance: None,
             segments: Vec::new(),
             mapping_models: Vec::new(),
+            transform: TransformSettings::default(),
+            transformed: None,
         })
     }
 
@@ -272,20 +374,40 @@ impl Project {
             .as_mut()
             .map(|p| std::mem::take(&mut p.frames))
             .unwrap_or_default();
+        let transformed = outline
+            .transformed
+            .as_mut()
+            .map(|t| std::mem::take(&mut t.frames))
+            .unwrap_or_default();
         let config = ron::ser::PrettyConfig::new().depth_limit(2);
-        let body = ron::ser::to_string_pretty(&outline, config)?;
-        let mut rows = String::from("frames: [\n");
-        for f in &frames {
-            rows.push_str("            ");
-            rows.push_str(&ron::ser::to_string(f)?);
-            rows.push_str(",\n");
-        }
-        rows.push_str("        ]");
-        let body = if self.performance.is_some() {
-            body.replacen("frames: []", &rows, 1)
-        } else {
-            body
+        let mut body = ron::ser::to_string_pretty(&outline, config)?;
+        // Each frame on a line of its own; the performance's frames come first in the text.
+        let rows = |items: Vec<String>| {
+            let mut text = String::from("frames: [\n");
+            for item in items {
+                text.push_str("            ");
+                text.push_str(&item);
+                text.push_str(",\n");
+            }
+            text.push_str("        ]");
+            text
         };
+        if self.performance.is_some() {
+            let items = frames
+                .iter()
+                .map(ron::ser::to_string)
+                .collect::<Result<Vec<_>, _>>()?;
+            body = body.replacen("frames: []", &rows(items), 1);
+        }
+        if self.transformed.is_some() {
+            let items = transformed
+                .iter()
+                .map(ron::ser::to_string)
+                .collect::<Result<Vec<_>, _>>()?;
+            if let Some(at) = body.rfind("frames: []") {
+                body.replace_range(at..at + "frames: []".len(), &rows(items));
+            }
+        }
         Ok(format!(
             "// moodshift project (schema {SCHEMA}); format: docs/PROJECT_FORMAT.md\n{body}\n"
         ))

@@ -1,0 +1,268 @@
+//! Expression transformation (paper §5, Eq. 6): for every frame of a timeline segment, the
+//! tracked weights v are mapped to the target expression by the CycleGAN generator, averaged
+//! over a window of 2k + 1 frames weighted by the target discriminator's confidence, and solved
+//! for the weights v* that stay near that average while the key lip vertices stay where the
+//! tracked expression put them (a box-constrained QP, [`qp`]). The segment's intensity and its
+//! ease-in / ease-out envelope ([`timeline`]) decide how much of `v* − v` a frame gets; frames
+//! outside segments keep their tracked weights.
+
+pub mod qp;
+pub mod timeline;
+
+use rayon::prelude::*;
+use sha2::{Digest, Sha256};
+
+use crate::face::rig::Rig;
+use crate::face::topology::Template;
+use crate::fit::Presence;
+use crate::mapping::{Expression, ModelSet, Route};
+use crate::project::{Project, Segment, TransformSettings, TransformedCurves, check_segments};
+
+pub use qp::{LipQp, QpError};
+
+/// Why a project could not be transformed.
+#[derive(Debug, thiserror::Error)]
+pub enum TransformError {
+    /// The project has not been tracked.
+    #[error("the project has no tracking yet; run `moodshift track` first")]
+    NotTracked,
+    /// The timeline is not valid.
+    #[error("{0}")]
+    Segments(String),
+    /// No model maps the segment's source to its target.
+    #[error("segment {segment}: {message}")]
+    Mapping {
+        /// Segment number, from 1.
+        segment: usize,
+        /// What is missing.
+        message: String,
+    },
+    /// The QP solver failed on a frame.
+    #[error("frame {frame}: {source}")]
+    Solver {
+        /// The frame.
+        frame: usize,
+        /// The solver's failure.
+        source: QpError,
+    },
+}
+
+/// The rows B̄ of Eq. 6: for each key vertex its x, y and z, one column per weight (cm per unit
+/// weight) of the subject's rig.
+pub fn key_rows(rig: &Rig, key_vertices: &[usize]) -> Vec<Vec<f64>> {
+    let mut rows = Vec::with_capacity(key_vertices.len() * 3);
+    for &v in key_vertices {
+        for c in 0..3 {
+            rows.push(
+                rig.deltas
+                    .iter()
+                    .map(|d| d.get(v).map_or(0.0, |p| f64::from(p[c])))
+                    .collect(),
+            );
+        }
+    }
+    rows
+}
+
+/// The fingerprint of everything the transformed curves depend on: the segments, the
+/// transformation settings, the models and the tracked performance.
+pub fn fingerprint(project: &Project, models: &ModelSet) -> String {
+    let mut h = Sha256::new();
+    h.update(ron::ser::to_string(&project.segments).unwrap_or_default());
+    h.update(ron::ser::to_string(&project.transform).unwrap_or_default());
+    for m in models.models() {
+        h.update(m.to_bytes());
+    }
+    if let Some(perf) = &project.performance {
+        for p in &perf.identity {
+            for c in p {
+                h.update(c.to_le_bytes());
+            }
+        }
+        for f in &perf.frames {
+            h.update([f.presence as u8]);
+            for w in &f.weights {
+                h.update(w.to_le_bytes());
+            }
+        }
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The segment's source expression: the one it names, or detected from its tracked frames.
+fn source_of(
+    segment: &Segment,
+    tracked: &[Vec<f32>],
+    models: &ModelSet,
+) -> Result<Expression, String> {
+    match segment.source.as_deref() {
+        Some(name) if name != "auto" => name.parse::<Expression>(),
+        _ => models
+            .detect(tracked)
+            .best()
+            .ok_or_else(|| "no models to detect the source expression with".to_string()),
+    }
+}
+
+/// Transforms every segment of a tracked project with `models` and the project's settings.
+pub fn transform(
+    project: &Project,
+    models: &ModelSet,
+) -> Result<TransformedCurves, TransformError> {
+    transform_with(project, models, &project.transform)
+}
+
+/// [`transform`] with other settings (window 0 and α 0 give the paper's per-frame "cg" curves,
+/// window 0 alone its "lip+cg").
+pub fn transform_with(
+    project: &Project,
+    models: &ModelSet,
+    settings: &TransformSettings,
+) -> Result<TransformedCurves, TransformError> {
+    let perf = project
+        .performance
+        .as_ref()
+        .ok_or(TransformError::NotTracked)?;
+    check_segments(&project.segments, perf.frames.len()).map_err(TransformError::Segments)?;
+    if let Some(&bad) = settings.key_vertices.iter().find(|&&v| v >= 468) {
+        return Err(TransformError::Segments(format!(
+            "key vertex {bad} is not a mesh vertex (0–467)"
+        )));
+    }
+    let mut frames: Vec<Vec<f32>> = perf.frames.iter().map(|f| f.weights.clone()).collect();
+    let mut sources = Vec::with_capacity(project.segments.len());
+    if project.segments.is_empty() {
+        return Ok(TransformedCurves {
+            fingerprint: fingerprint(project, models),
+            sources,
+            frames,
+        });
+    }
+    let rig = Rig::for_subject(&Template::bundled(), &perf.identity);
+    let problem = LipQp::new(key_rows(&rig, &settings.key_vertices), settings.alpha);
+    let present = |i: usize| {
+        perf.frames
+            .get(i)
+            .is_some_and(|f| f.presence != Presence::Absent && f.weights.len() == 52)
+    };
+    for (number, segment) in project.segments.iter().enumerate() {
+        let mapping_error = |message: String| TransformError::Mapping {
+            segment: number + 1,
+            message,
+        };
+        let target: Expression = segment.expression.parse().map_err(mapping_error)?;
+        let tracked: Vec<Vec<f32>> = (segment.start..segment.end)
+            .filter(|&i| perf.frames[i].presence == Presence::Tracked)
+            .map(|i| perf.frames[i].weights.clone())
+            .collect();
+        if tracked.is_empty() {
+            sources.push(String::new());
+            continue;
+        }
+        let source = source_of(segment, &tracked, models).map_err(mapping_error)?;
+        sources.push(source.name().to_string());
+        let route = models.route(source, target).map_err(mapping_error)?;
+        let solved = transform_segment(segment, &route, &problem, settings.window, &|i| {
+            present(i).then(|| &perf.frames[i].weights[..])
+        })?;
+        for (i, v) in solved {
+            frames[i] = v;
+        }
+    }
+    Ok(TransformedCurves {
+        fingerprint: fingerprint(project, models),
+        sources,
+        frames,
+    })
+}
+
+/// One segment: the output weights of each of its frames with a face.
+fn transform_segment<'a>(
+    segment: &Segment,
+    route: &Route<'_>,
+    problem: &LipQp,
+    k: usize,
+    weights: &(dyn Fn(usize) -> Option<&'a [f32]> + Sync),
+) -> Result<Vec<(usize, Vec<f32>)>, TransformError> {
+    let frames: Vec<usize> = (segment.start..segment.end)
+        .filter(|&i| weights(i).is_some())
+        .collect();
+    // G(v) and D(G(v)) once per frame.
+    let mapped: Vec<(usize, Vec<f32>, f32)> = frames
+        .par_iter()
+        .map(|&i| {
+            let g = route.map(weights(i).expect("present"));
+            let w = route.target_score(&g);
+            (i, g, w)
+        })
+        .collect();
+    let at = |i: usize| mapped.binary_search_by_key(&i, |m| m.0).ok();
+    mapped
+        .par_iter()
+        .enumerate()
+        .map(|(n, (i, _, _))| {
+            let i = *i;
+            let v: Vec<f64> = weights(i)
+                .expect("present")
+                .iter()
+                .map(|&x| f64::from(x))
+                .collect();
+            // The window: frames i − k … i + k inside the segment and the run of frames with a
+            // face around i.
+            let mut window = vec![n];
+            for step in 1..=k {
+                match i.checked_sub(step).and_then(at) {
+                    Some(m) if mapped[m].0 + step == i => window.push(m),
+                    _ => break,
+                }
+            }
+            for step in 1..=k {
+                match at(i + step) {
+                    Some(m) => window.push(m),
+                    None => break,
+                }
+            }
+            let total: f64 = window.iter().map(|&m| f64::from(mapped[m].2)).sum();
+            let mut a = vec![0.0f64; v.len()];
+            for &m in &window {
+                // Uniform weights when the discriminator rejects every frame of the window.
+                let w = if total > 1e-12 {
+                    f64::from(mapped[m].2) / total
+                } else {
+                    1.0 / window.len() as f64
+                };
+                for (x, g) in a.iter_mut().zip(&mapped[m].1) {
+                    *x += w * f64::from(*g);
+                }
+            }
+            let solved = problem
+                .solve(&a, &v)
+                .map_err(|source| TransformError::Solver { frame: i, source })?;
+            let e = timeline::envelope(segment, i);
+            let out = v
+                .iter()
+                .zip(&solved)
+                .map(|(&x, &s)| (x + e * (s - x)) as f32)
+                .collect();
+            Ok((i, out))
+        })
+        .collect()
+}
+
+/// The project's transformed curves: the cached ones when they are current, else computed now
+/// and cached in `project` (the caller saves it). Returns whether they were computed.
+pub fn ensure_transformed(
+    project: &mut Project,
+    models: &ModelSet,
+) -> Result<bool, TransformError> {
+    let current = fingerprint(project, models);
+    if project
+        .transformed
+        .as_ref()
+        .is_some_and(|t| t.fingerprint == current)
+    {
+        return Ok(false);
+    }
+    project.transformed = Some(transform(project, models)?);
+    Ok(true)
+}
