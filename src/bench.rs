@@ -247,6 +247,9 @@ pub struct TrackBenchRow {
     /// Mapping one frame's weights with the bundled neutral → happy generator and scoring the
     /// result with its discriminator (the paper's expression-mapping stage), µs.
     pub map_us: f64,
+    /// Transforming one frame to happy (Eq. 6: window of mapped frames weighted by the
+    /// discriminator, lip-correction QP), the clip's frames spread over the machine's threads, ms.
+    pub transform_ms: f64,
 }
 
 /// Tracks the demo clip scaled onto 640×480 / 1280×720 canvases (or `options.input`).
@@ -299,9 +302,9 @@ pub fn run_tracking(options: &BenchOptions) -> anyhow::Result<Vec<TrackBenchRow>
             }
             ms[k] = best;
         }
-        let (fit_frame_ms, fit_clip_ms, render_ms, map_us) = match &last_track {
+        let (fit_frame_ms, fit_clip_ms, render_ms, map_us, transform_ms) = match &last_track {
             Some(t) => bench_fit(t)?,
-            None => (0.0, 0.0, 0.0, 0.0),
+            None => (0.0, 0.0, 0.0, 0.0, 0.0),
         };
         rows.push(TrackBenchRow {
             clip: name,
@@ -315,14 +318,16 @@ pub fn run_tracking(options: &BenchOptions) -> anyhow::Result<Vec<TrackBenchRow>
             track_fit_fps: 1000.0 / (ms[1] + fit_clip_ms).max(1e-9),
             render_ms,
             map_us,
+            transform_ms,
         });
     }
     Ok(rows)
 }
 
-/// Fits a tracked clip, maps its weights and re-renders its frames: (warm per-frame fit ms,
-/// whole clip fit per frame ms, render per frame ms, mapping per frame µs).
-fn bench_fit(track: &crate::track::VideoTrack) -> anyhow::Result<(f64, f64, f64, f64)> {
+/// Fits a tracked clip, maps, transforms and re-renders its frames: (warm per-frame fit ms,
+/// whole clip fit per frame ms, render per frame ms, mapping per frame µs, transform per frame
+/// ms).
+fn bench_fit(track: &crate::track::VideoTrack) -> anyhow::Result<(f64, f64, f64, f64, f64)> {
     use crate::face::{Template, rig::Rig};
     use crate::fit::{FitModel, FitSettings, fit_clip};
     let frames: Vec<Option<&[[f32; 3]]>> = crate::track::point_sets(&track.frames);
@@ -383,16 +388,43 @@ fn bench_fit(track: &crate::track::VideoTrack) -> anyhow::Result<(f64, f64, f64,
         std::hint::black_box(route.target_score(&mapped));
     }
     let map_us = start.elapsed().as_secs_f64() * 1e6 / weights.len().max(1) as f64;
-    Ok((frame_ms, clip_ms, render_ms, map_us))
+    let all: Vec<Vec<f32>> = fit
+        .frames
+        .iter()
+        .map(|f| {
+            if f.pose.is_some() {
+                f.weights.clone()
+            } else {
+                Vec::new()
+            }
+        })
+        .collect();
+    let segment = crate::project::Segment {
+        start: 0,
+        end: all.len(),
+        expression: "happy".into(),
+        intensity: 1.0,
+        ease_in: 0,
+        ease_out: 0,
+        source: Some("neutral".into()),
+    };
+    let transformer = crate::transform::Transformer::new(
+        &fit.neutral,
+        &crate::project::TransformSettings::default(),
+    );
+    let start = Instant::now();
+    let out = transformer.segment(&segment, &route, &all)?;
+    let transform_ms = start.elapsed().as_secs_f64() * 1e3 / out.len().max(1) as f64;
+    Ok((frame_ms, clip_ms, render_ms, map_us, transform_ms))
 }
 
 /// Prints tracking rows as a table.
 pub fn print_tracking(rows: &[TrackBenchRow]) {
     println!(
-        "tracking, fitting, mapping and rendering, whole video pass (decode thread + tracking thread), per frame"
+        "tracking, fitting, mapping, transformation and rendering, whole video pass (decode thread + tracking thread), per frame"
     );
     println!(
-        "{:<14} {:>6} {:>14} {:>14} {:>10} {:>13} {:>11} {:>11} {:>14} {:>12} {:>11}",
+        "{:<14} {:>6} {:>14} {:>14} {:>10} {:>13} {:>11} {:>11} {:>14} {:>12} {:>11} {:>16}",
         "clip",
         "frames",
         "468: ms/frame",
@@ -403,11 +435,12 @@ pub fn print_tracking(rows: &[TrackBenchRow]) {
         "clip fit ms",
         "track+fit fps",
         "render ms/fr",
-        "map µs/fr"
+        "map µs/fr",
+        "transform ms/fr"
     );
     for r in rows {
         println!(
-            "{:<14} {:>6} {:>14.2} {:>14.2} {:>10} {:>13.0} {:>11.2} {:>11.2} {:>14.1} {:>12.2} {:>11.1}",
+            "{:<14} {:>6} {:>14.2} {:>14.2} {:>10} {:>13.0} {:>11.2} {:>11.2} {:>14.1} {:>12.2} {:>11.1} {:>16.3}",
             r.clip,
             r.frames,
             r.ms_468,
@@ -418,7 +451,8 @@ pub fn print_tracking(rows: &[TrackBenchRow]) {
             r.fit_clip_ms,
             r.track_fit_fps,
             r.render_ms,
-            r.map_us
+            r.map_us,
+            r.transform_ms
         );
     }
 }

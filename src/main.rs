@@ -20,6 +20,8 @@ use moodshift::project::{Project, ProjectError};
 use moodshift::track::overlay::Overlay;
 use moodshift::track::{MeshModel, TrackError, TrackerSettings, track_video};
 
+mod segment_cmd;
+
 #[derive(Parser)]
 #[command(
     name = "moodshift",
@@ -114,9 +116,21 @@ enum Command {
         /// livelink (Live Link Face CSV), csv or json.
         #[arg(long, value_enum, default_value_t = CurveFormat::Livelink)]
         format: CurveFormat,
+        /// Export the transformed curves (the timeline's segments applied, Eq. 6); computed and
+        /// cached in the project when the cache is missing or stale.
+        #[arg(long)]
+        transformed: bool,
+        /// Extra model files, used before the bundled ones (with --transformed).
+        #[arg(long = "model", requires = "transformed")]
+        models: Vec<PathBuf>,
         /// Replace the output when it exists.
         #[arg(long)]
         overwrite: bool,
+    },
+    /// Edit a project's timeline: segments with a target expression, intensity and easing.
+    Segment {
+        #[command(subcommand)]
+        action: segment_cmd::SegmentAction,
     },
     /// Re-render one frame of a tracked project with its tracked expression (estimating the
     /// clip's lighting and albedo first): frame | static albedo | dynamic texture | difference.
@@ -388,8 +402,17 @@ fn run(command: Command) -> anyhow::Result<()> {
             project,
             output,
             format,
+            transformed,
+            models,
             overwrite,
-        } => run_curves(&project, &output, format, overwrite),
+        } => run_curves(
+            &project,
+            &output,
+            format,
+            transformed.then_some(&models[..]),
+            overwrite,
+        ),
+        Command::Segment { action } => segment_cmd::run(action),
         Command::Render {
             project,
             frame,
@@ -432,7 +455,7 @@ fn run(command: Command) -> anyhow::Result<()> {
             Project::new(&sample, &project, TrackerSettings::default())?.save(&project)?;
             run_track(&project)?;
             let curves = output.with_extension("livelink.csv");
-            run_curves(&project, &curves, CurveFormat::Livelink, true)?;
+            run_curves(&project, &curves, CurveFormat::Livelink, None, true)?;
             // The renderer: lighting and albedo, and one frame re-rendered with its expression.
             let settings = moodshift::appearance::clip::AppearanceSettings::default();
             let render = output.with_extension("render.png");
@@ -745,9 +768,45 @@ fn run_curves(
     project: &Path,
     output: &Path,
     format: CurveFormat,
+    transformed_with: Option<&[PathBuf]>,
     overwrite: bool,
 ) -> anyhow::Result<()> {
-    let loaded = Project::load(project)?;
+    let mut loaded = Project::load(project)?;
+    if let Some(models) = transformed_with {
+        let set = moodshift::mapping::ModelSet::with_user_models(models)?;
+        if loaded.segments.is_empty() {
+            bail!(
+                "{}: no segments to transform (add one with `moodshift segment add`)",
+                project.display()
+            );
+        }
+        let started = std::time::Instant::now();
+        if moodshift::transform::ensure_transformed(&mut loaded, &set)? {
+            loaded.save(project)?;
+            println!(
+                "transformed {} segment(s) in {:.2} s (cached in {})",
+                loaded.segments.len(),
+                started.elapsed().as_secs_f64(),
+                project.display()
+            );
+        }
+        let curves = loaded.transformed.clone().expect("just ensured");
+        for (n, (segment, source)) in loaded.segments.iter().zip(&curves.sources).enumerate() {
+            println!(
+                "segment {}: {source} → {} at {:.2}",
+                n + 1,
+                segment.expression,
+                segment.intensity
+            );
+        }
+        let perf = loaded
+            .performance
+            .as_mut()
+            .expect("transformed projects are tracked");
+        for (frame, weights) in perf.frames.iter_mut().zip(curves.frames) {
+            frame.weights = weights;
+        }
+    }
     let text = moodshift::export::curves::render(&loaded, format).map_err(anyhow::Error::msg)?;
     let out = moodshift::media::OutputFile::create(output, &[project], overwrite)?;
     std::fs::write(out.temp_path(), text)

@@ -30,6 +30,9 @@ fn every_command_has_help() {
         &["train", "--help"],
         &["detect", "--help"],
         &["map", "--help"],
+        &["segment", "--help"],
+        &["segment", "add", "--help"],
+        &["segment", "set", "--help"],
     ] {
         let o = moodshift(cmd);
         assert!(o.status.success(), "{cmd:?}");
@@ -431,4 +434,128 @@ fn train_detect_and_map_from_the_command_line() {
         );
     }
     assert!(!bad_out.exists());
+}
+
+#[test]
+fn segments_and_transformed_curves_from_the_command_line() {
+    // The bundled tracked project, beside a copy of its video.
+    let dir = tempfile::tempdir().unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("projects/carphone.ron")).unwrap();
+    std::fs::create_dir(dir.path().join("projects")).unwrap();
+    std::fs::create_dir(dir.path().join("samples")).unwrap();
+    std::fs::copy(
+        moodshift::samples::carphone(),
+        dir.path().join("samples/carphone_pristine.mp4"),
+    )
+    .unwrap();
+    let project = dir.path().join("projects/carphone.ron");
+    std::fs::write(&project, &text).unwrap();
+    let p = project.to_str().unwrap();
+    let o = moodshift(&[
+        "segment",
+        "add",
+        p,
+        "--start",
+        "0.5s",
+        "--end",
+        "3s",
+        "--to",
+        "happy",
+        "--ease-in",
+        "0.3s",
+        "--ease-out",
+        "8",
+        "--intensity",
+        "0.9",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("frames 15–90"));
+    // Overlaps are refused and the file is left as it was.
+    let before = std::fs::read(&project).unwrap();
+    let o = moodshift(&[
+        "segment", "add", p, "--start", "80", "--end", "100", "--to", "sad",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("overlaps"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&project).unwrap(), before);
+    let o = moodshift(&[
+        "segment",
+        "add",
+        p,
+        "--start",
+        "00:00:03:00",
+        "--end",
+        "120",
+        "--to",
+        "sad",
+        "--from",
+        "neutral",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = moodshift(&["segment", "set", p, "2", "--intensity", "0.5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = moodshift(&["segment", "list", p]);
+    let listed = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        listed.contains("happy at 0.90, ease 9 / 8 frames"),
+        "{listed}"
+    );
+    assert!(listed.contains("sad at 0.50"), "{listed}");
+    let o = moodshift(&["segment", "remove", p, "3"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("no segment 3"), "{}", stderr(&o));
+    // The transformed curves: computed once, cached, the tracked ones outside the segments.
+    let csv = dir.path().join("t.csv");
+    let c = csv.to_str().unwrap();
+    let o = moodshift(&["curves", p, "--transformed", "--format", "csv", "-o", c]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("transformed 2 segment(s)"));
+    let o = moodshift(&[
+        "curves",
+        p,
+        "--transformed",
+        "--format",
+        "csv",
+        "-o",
+        c,
+        "--overwrite",
+    ]);
+    assert!(
+        !String::from_utf8_lossy(&o.stdout).contains("transformed 2"),
+        "the cache is reused"
+    );
+    let plain = dir.path().join("plain.csv");
+    let o = moodshift(&[
+        "curves",
+        p,
+        "--format",
+        "csv",
+        "-o",
+        plain.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let rows = |f: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(f)
+            .unwrap()
+            .lines()
+            .map(String::from)
+            .collect()
+    };
+    let (t, u) = (rows(&csv), rows(&plain));
+    assert_eq!(t.len(), 121);
+    assert_eq!(
+        t[1..16],
+        u[1..16],
+        "frames before the first segment are the tracked ones"
+    );
+    assert_ne!(t[50], u[50], "frames inside a segment change");
+    // Editing the timeline drops the cache.
+    let o = moodshift(&["segment", "remove", p, "2"]);
+    assert!(o.status.success());
+    assert!(
+        !std::fs::read_to_string(&project)
+            .unwrap()
+            .contains("transformed:")
+    );
 }

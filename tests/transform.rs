@@ -330,3 +330,42 @@ fn the_cache_is_reused_until_segments_or_models_change_and_survives_a_save() {
         transform::fingerprint(&back, models)
     );
 }
+
+#[test]
+fn windows_stop_at_segment_borders_and_where_the_face_is_lost() {
+    let mut p = sample();
+    // Frame 30 without a face: frame 29's window must end at 29, as if the segment ended there.
+    {
+        let f = &mut p.performance.as_mut().unwrap().frames[30];
+        f.presence = moodshift::fit::Presence::Absent;
+        f.weights.clear();
+        f.pose = None;
+    }
+    p.segments.push(segment(0, 60, "happy", 1.0));
+    let across_gap = transform::transform(&p, ModelSet::bundled())
+        .unwrap()
+        .frames;
+    assert!(
+        across_gap[30].is_empty(),
+        "a frame without a face stays without weights"
+    );
+    p.segments[0].end = 30;
+    let to_border = transform::transform(&p, ModelSet::bundled())
+        .unwrap()
+        .frames;
+    assert_eq!(across_gap[29], to_border[29]);
+    // And frame 31's window starts at 31, as if a segment started there.
+    p.segments[0] = segment(31, 60, "happy", 1.0);
+    let from_border = transform::transform(&p, ModelSet::bundled())
+        .unwrap()
+        .frames;
+    assert_eq!(across_gap[31], from_border[31]);
+    // Inside, the window does reach the neighbours: frame 10 differs from a per-frame solve.
+    let mut single = p.clone();
+    single.segments[0] = segment(0, 30, "happy", 1.0);
+    single.transform.window = 0;
+    let per_frame = transform::transform(&single, ModelSet::bundled())
+        .unwrap()
+        .frames;
+    assert_ne!(per_frame[10], to_border[10]);
+}

@@ -138,13 +138,18 @@ pub fn transform_with(
             frames,
         });
     }
-    let rig = Rig::for_subject(&Template::bundled(), &perf.identity);
-    let problem = LipQp::new(key_rows(&rig, &settings.key_vertices), settings.alpha);
-    let present = |i: usize| {
-        perf.frames
-            .get(i)
-            .is_some_and(|f| f.presence != Presence::Absent && f.weights.len() == 52)
-    };
+    let transformer = Transformer::new(&perf.identity, settings);
+    let present: Vec<Vec<f32>> = perf
+        .frames
+        .iter()
+        .map(|f| {
+            if f.presence != Presence::Absent && f.weights.len() == 52 {
+                f.weights.clone()
+            } else {
+                Vec::new()
+            }
+        })
+        .collect();
     for (number, segment) in project.segments.iter().enumerate() {
         let mapping_error = |message: String| TransformError::Mapping {
             segment: number + 1,
@@ -162,10 +167,7 @@ pub fn transform_with(
         let source = source_of(segment, &tracked, models).map_err(mapping_error)?;
         sources.push(source.name().to_string());
         let route = models.route(source, target).map_err(mapping_error)?;
-        let solved = transform_segment(segment, &route, &problem, settings.window, &|i| {
-            present(i).then(|| &perf.frames[i].weights[..])
-        })?;
-        for (i, v) in solved {
+        for (i, v) in transformer.segment(segment, &route, &present)? {
             frames[i] = v;
         }
     }
@@ -176,77 +178,93 @@ pub fn transform_with(
     })
 }
 
-/// One segment: the output weights of each of its frames with a face.
-fn transform_segment<'a>(
-    segment: &Segment,
-    route: &Route<'_>,
-    problem: &LipQp,
-    k: usize,
-    weights: &(dyn Fn(usize) -> Option<&'a [f32]> + Sync),
-) -> Result<Vec<(usize, Vec<f32>)>, TransformError> {
-    let frames: Vec<usize> = (segment.start..segment.end)
-        .filter(|&i| weights(i).is_some())
-        .collect();
-    // G(v) and D(G(v)) once per frame.
-    let mapped: Vec<(usize, Vec<f32>, f32)> = frames
-        .par_iter()
-        .map(|&i| {
-            let g = route.map(weights(i).expect("present"));
-            let w = route.target_score(&g);
-            (i, g, w)
-        })
-        .collect();
-    let at = |i: usize| mapped.binary_search_by_key(&i, |m| m.0).ok();
-    mapped
-        .par_iter()
-        .enumerate()
-        .map(|(n, (i, _, _))| {
-            let i = *i;
-            let v: Vec<f64> = weights(i)
-                .expect("present")
-                .iter()
-                .map(|&x| f64::from(x))
-                .collect();
-            // The window: frames i − k … i + k inside the segment and the run of frames with a
-            // face around i.
-            let mut window = vec![n];
-            for step in 1..=k {
-                match i.checked_sub(step).and_then(at) {
-                    Some(m) if mapped[m].0 + step == i => window.push(m),
-                    _ => break,
+/// Eq. 6 for one subject: the subject's key-vertex rows and the settings, ready to transform
+/// segments.
+pub struct Transformer {
+    problem: LipQp,
+    window: usize,
+}
+
+impl Transformer {
+    /// The transformer for a subject's neutral (the tracked identity) and settings.
+    pub fn new(identity: &[[f32; 3]], settings: &TransformSettings) -> Self {
+        let rig = Rig::for_subject(&Template::bundled(), identity);
+        Transformer {
+            problem: LipQp::new(key_rows(&rig, &settings.key_vertices), settings.alpha),
+            window: settings.window,
+        }
+    }
+
+    /// The output weights of every frame of `segment` with a face (`weights[i]` empty where
+    /// frame i has none), mapped along `route`.
+    pub fn segment(
+        &self,
+        segment: &Segment,
+        route: &Route<'_>,
+        weights: &[Vec<f32>],
+    ) -> Result<Vec<(usize, Vec<f32>)>, TransformError> {
+        let k = self.window;
+        let frames: Vec<usize> = (segment.start..segment.end.min(weights.len()))
+            .filter(|&i| !weights[i].is_empty())
+            .collect();
+        // G(v) and D(G(v)) once per frame.
+        let mapped: Vec<(usize, Vec<f32>, f32)> = frames
+            .par_iter()
+            .map(|&i| {
+                let g = route.map(&weights[i]);
+                let w = route.target_score(&g);
+                (i, g, w)
+            })
+            .collect();
+        let at = |i: usize| mapped.binary_search_by_key(&i, |m| m.0).ok();
+        mapped
+            .par_iter()
+            .enumerate()
+            .map(|(n, (i, _, _))| {
+                let i = *i;
+                let v: Vec<f64> = weights[i].iter().map(|&x| f64::from(x)).collect();
+                // The window: frames i − k … i + k inside the segment and inside the run of
+                // frames with a face around i.
+                let mut window = vec![n];
+                for step in 1..=k {
+                    match i.checked_sub(step).and_then(at) {
+                        Some(m) => window.push(m),
+                        None => break,
+                    }
                 }
-            }
-            for step in 1..=k {
-                match at(i + step) {
-                    Some(m) => window.push(m),
-                    None => break,
+                for step in 1..=k {
+                    match at(i + step) {
+                        Some(m) => window.push(m),
+                        None => break,
+                    }
                 }
-            }
-            let total: f64 = window.iter().map(|&m| f64::from(mapped[m].2)).sum();
-            let mut a = vec![0.0f64; v.len()];
-            for &m in &window {
-                // Uniform weights when the discriminator rejects every frame of the window.
-                let w = if total > 1e-12 {
-                    f64::from(mapped[m].2) / total
-                } else {
-                    1.0 / window.len() as f64
-                };
-                for (x, g) in a.iter_mut().zip(&mapped[m].1) {
-                    *x += w * f64::from(*g);
+                let total: f64 = window.iter().map(|&m| f64::from(mapped[m].2)).sum();
+                let mut a = vec![0.0f64; v.len()];
+                for &m in &window {
+                    // Uniform weights when the discriminator rejects every frame of the window.
+                    let w = if total > 1e-12 {
+                        f64::from(mapped[m].2) / total
+                    } else {
+                        1.0 / window.len() as f64
+                    };
+                    for (x, g) in a.iter_mut().zip(&mapped[m].1) {
+                        *x += w * f64::from(*g);
+                    }
                 }
-            }
-            let solved = problem
-                .solve(&a, &v)
-                .map_err(|source| TransformError::Solver { frame: i, source })?;
-            let e = timeline::envelope(segment, i);
-            let out = v
-                .iter()
-                .zip(&solved)
-                .map(|(&x, &s)| (x + e * (s - x)) as f32)
-                .collect();
-            Ok((i, out))
-        })
-        .collect()
+                let solved = self
+                    .problem
+                    .solve(&a, &v)
+                    .map_err(|source| TransformError::Solver { frame: i, source })?;
+                let e = timeline::envelope(segment, i);
+                let out = v
+                    .iter()
+                    .zip(&solved)
+                    .map(|(&x, &s)| (x + e * (s - x)) as f32)
+                    .collect();
+                Ok((i, out))
+            })
+            .collect()
+    }
 }
 
 /// The project's transformed curves: the cached ones when they are current, else computed now

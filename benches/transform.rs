@@ -1,0 +1,48 @@
+//! Criterion benchmarks of the transformation stage on the bundled tracked sample
+//! (`projects/carphone.ron`, 120 frames): one frame's lip-correction QP (Eq. 6, 52 weights, four
+//! key vertices, clarabel), and a whole 120-frame neutral → happy segment (mapping, window,
+//! QP for every frame, on the machine's threads) — divide by 120 for ms per frame.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use moodshift::face::rig::Rig;
+use moodshift::face::topology::Template;
+use moodshift::mapping::ModelSet;
+use moodshift::project::{Project, Segment};
+use moodshift::transform::{self, LipQp, key_rows};
+
+fn transform_stage(c: &mut Criterion) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("projects/carphone.ron");
+    let mut project = Project::load(&path).expect("the bundled project");
+    let perf = project.performance.clone().expect("tracked");
+    let rig = Rig::for_subject(&Template::bundled(), &perf.identity);
+    let qp = LipQp::new(key_rows(&rig, &project.transform.key_vertices), 1000.0);
+    let models = ModelSet::bundled();
+    let route = models
+        .route(
+            moodshift::mapping::Expression::Neutral,
+            moodshift::mapping::Expression::Happy,
+        )
+        .unwrap();
+    let v = &perf.frames[60].weights;
+    let a: Vec<f64> = route.map(v).iter().map(|&x| f64::from(x)).collect();
+    let s: Vec<f64> = v.iter().map(|&x| f64::from(x)).collect();
+    let mut group = c.benchmark_group("transform");
+    group.bench_function("lip_qp_frame", |b| b.iter(|| qp.solve(&a, &s).unwrap()));
+    project.segments.push(Segment {
+        start: 0,
+        end: project.video.frames,
+        expression: "happy".into(),
+        intensity: 1.0,
+        ease_in: 0,
+        ease_out: 0,
+        source: Some("neutral".into()),
+    });
+    group.sample_size(20);
+    group.bench_function("segment_120_frames", |b| {
+        b.iter(|| transform::transform(&project, models).unwrap())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, transform_stage);
+criterion_main!(benches);
