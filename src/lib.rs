@@ -6,6 +6,7 @@
 
 pub mod appearance;
 pub mod bench;
+pub mod composite;
 pub mod export;
 pub mod face;
 pub mod fit;

@@ -11,6 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use moodshift::bench::{self, BenchOptions};
 use moodshift::export::curves::CurveFormat;
+use moodshift::export::video::AppearanceKind;
 use moodshift::mapping::Expression;
 use moodshift::media::pipeline::TranscodeOptions;
 use moodshift::media::{
@@ -20,7 +21,10 @@ use moodshift::project::{Project, ProjectError};
 use moodshift::track::overlay::Overlay;
 use moodshift::track::{MeshModel, TrackError, TrackerSettings, track_video};
 
+mod export_cmd;
 mod segment_cmd;
+
+use export_cmd::{run_demo, run_export, run_preview, run_transform_video};
 
 #[derive(Parser)]
 #[command(
@@ -123,6 +127,70 @@ enum Command {
         /// Extra model files, used before the bundled ones (with --transformed).
         #[arg(long = "model", requires = "transformed")]
         models: Vec<PathBuf>,
+        /// Replace the output when it exists.
+        #[arg(long)]
+        overwrite: bool,
+    },
+    /// Export the project's video with its timeline applied: the face re-rendered with the
+    /// transformed expression in every segment, the original audio copied untouched.
+    Export {
+        /// The project file.
+        project: PathBuf,
+        /// The video to write (.mp4, .mov or .mkv).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// How the face is re-rendered: warp (the frame's own pixels on the new geometry) or
+        /// albedo (the clip's static albedo under the estimated lighting).
+        #[arg(long, value_enum, default_value_t = AppearanceKind::Warp)]
+        appearance: AppearanceKind,
+        /// Extra model files, used before the bundled ones.
+        #[arg(long = "model")]
+        models: Vec<PathBuf>,
+        #[command(flatten)]
+        encode: EncodeArgs,
+    },
+    /// One shot: a new project for IN (beside the output), tracking, one segment and the export.
+    Transform {
+        /// The input video.
+        input: PathBuf,
+        /// Target expression.
+        #[arg(long)]
+        to: Expression,
+        /// The expression the clip shows, or `auto` to detect it.
+        #[arg(long, default_value = "auto")]
+        from: String,
+        /// The span to change, `START..END` (frames, seconds like 1.5s, or timecode); default the
+        /// whole clip.
+        #[arg(long)]
+        segment: Option<String>,
+        /// Strength in [0, 1].
+        #[arg(long, default_value_t = 1.0)]
+        intensity: f32,
+        /// Fade-in and fade-out length (frames or seconds).
+        #[arg(long, default_value = "0.3s")]
+        ease: String,
+        /// The video to write; the project is kept beside it (same name, .ron).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// How the face is re-rendered.
+        #[arg(long, value_enum, default_value_t = AppearanceKind::Warp)]
+        appearance: AppearanceKind,
+        #[command(flatten)]
+        encode: EncodeArgs,
+    },
+    /// Write one frame of a project as source | result | result with the target mesh drawn over.
+    Preview {
+        /// The project file.
+        project: PathBuf,
+        /// Frame number (presentation order, from 0).
+        #[arg(long)]
+        frame: usize,
+        /// The PNG to write.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// How the face is re-rendered.
+        #[arg(long, value_enum, default_value_t = AppearanceKind::Warp)]
+        appearance: AppearanceKind,
         /// Replace the output when it exists.
         #[arg(long)]
         overwrite: bool,
@@ -240,9 +308,10 @@ enum Command {
         #[arg(long)]
         overwrite: bool,
     },
-    /// Run the pipeline on the bundled sample: out/demo.mp4, the project out/demo.ron (tracked
-    /// and fitted), its curves out/demo.livelink.csv and frame 60 re-rendered in
-    /// out/demo.render.png.
+    /// Run the pipeline on the bundled talking clip (samples/carphone_pristine.mp4): track it
+    /// (out/demo.ron), make it happy (out/demo.mp4, before/after frames in out/demo.sheet.png),
+    /// its tracked and transformed curves (out/demo.livelink.csv, out/demo.happy.livelink.csv)
+    /// and frame 60 re-rendered with its tracked expression (out/demo.render.png).
     Demo {
         /// Where to write the result.
         #[arg(short, long, default_value = "out/demo.mp4")]
@@ -413,6 +482,41 @@ fn run(command: Command) -> anyhow::Result<()> {
             overwrite,
         ),
         Command::Segment { action } => segment_cmd::run(action),
+        Command::Export {
+            project,
+            output,
+            appearance,
+            models,
+            encode,
+        } => run_export(&project, &output, appearance, &models, &encode),
+        Command::Transform {
+            input,
+            to,
+            from,
+            segment,
+            intensity,
+            ease,
+            output,
+            appearance,
+            encode,
+        } => run_transform_video(
+            &input,
+            to,
+            &from,
+            segment.as_deref(),
+            intensity,
+            &ease,
+            &output,
+            appearance,
+            &encode,
+        ),
+        Command::Preview {
+            project,
+            frame,
+            output,
+            appearance,
+            overwrite,
+        } => run_preview(&project, frame, &output, appearance, overwrite),
         Command::Render {
             project,
             frame,
@@ -436,32 +540,7 @@ fn run(command: Command) -> anyhow::Result<()> {
                 overwrite,
             )
         }
-        Command::Demo { output } => {
-            let sample = moodshift::samples::demo_clip();
-            if !sample.exists() {
-                bail!(
-                    "the bundled sample {} is missing (run samples/make_demo_clip.sh)",
-                    sample.display()
-                );
-            }
-            if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("creating {}", dir.display()))?;
-            }
-            run_transcode(&sample, &output, EncodeSettings::default(), true)?;
-            println!("demo: wrote {}", output.display());
-            // The tracking half of the pipeline: a project, its fit and its curves.
-            let project = output.with_extension("ron");
-            Project::new(&sample, &project, TrackerSettings::default())?.save(&project)?;
-            run_track(&project)?;
-            let curves = output.with_extension("livelink.csv");
-            run_curves(&project, &curves, CurveFormat::Livelink, None, true)?;
-            // The renderer: lighting and albedo, and one frame re-rendered with its expression.
-            let settings = moodshift::appearance::clip::AppearanceSettings::default();
-            let render = output.with_extension("render.png");
-            run_render(&project, 60, &render, &settings, None, true)?;
-            Ok(())
-        }
+        Command::Demo { output } => run_demo(&output),
         Command::Bench(options) => {
             let rows = bench::run_media(&options)?;
             bench::print_media(&rows, &options);
@@ -521,7 +600,7 @@ fn run_new(
     Ok(())
 }
 
-fn run_track(project: &Path) -> anyhow::Result<()> {
+pub(crate) fn run_track(project: &Path) -> anyhow::Result<()> {
     let cancel = cancel_flag();
     let bar = progress_bar("tracking");
     let result = moodshift::project::track_project(
@@ -764,7 +843,7 @@ fn run_map(
     Ok(())
 }
 
-fn run_curves(
+pub(crate) fn run_curves(
     project: &Path,
     output: &Path,
     format: CurveFormat,
@@ -817,7 +896,7 @@ fn run_curves(
     Ok(())
 }
 
-fn run_render(
+pub(crate) fn run_render(
     project: &Path,
     frame: usize,
     output: &Path,

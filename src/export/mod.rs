@@ -1,4 +1,4 @@
-//! Exports from a project: blendshape curves for animation tools (and, in later stages, the
-//! edited video and render passes).
+//! Exports from a project: blendshape curves for animation tools and the edited video.
 
 pub mod curves;
+pub mod video;

@@ -84,8 +84,12 @@ fn edges(img: &mut RgbImage, pts: &[[f32; 3]], list: &[[usize; 2]], colour: [u8;
 
 /// Draws the mesh, its contours and the landmark points; returns the pixels touched.
 pub fn draw(img: &mut RgbImage, face: &FaceLandmarks) -> Rect {
+    draw_points(img, &face.points)
+}
+
+/// [`draw`] for any 468 or 478 image points (x, y in pixels; z unused).
+pub fn draw_points(img: &mut RgbImage, p: &[[f32; 3]]) -> Rect {
     let c = connections();
-    let p = &face.points;
     edges(img, p, &c.tesselation, [200, 200, 200], 0.35);
     edges(img, p, &c.face_oval, [255, 255, 255], 0.8);
     for (list, colour) in [

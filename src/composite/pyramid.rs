@@ -1,0 +1,233 @@
+//! Laplacian-pyramid blending (Burt & Adelson 1983): each layer is split into band-pass levels,
+//! the levels are mixed with the matching level of the mask's Gaussian pyramid and the result is
+//! collapsed again, so a seam is feathered over a width that fits each frequency band.
+
+/// A float RGB image (0 … 255), row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plane {
+    /// Width, pixels.
+    pub width: usize,
+    /// Height, pixels.
+    pub height: usize,
+    /// `channels` values per pixel, row-major.
+    pub data: Vec<f32>,
+    /// Values per pixel (3 for colour, 1 for a mask).
+    pub channels: usize,
+}
+
+impl Plane {
+    /// A zero plane.
+    pub fn new(width: usize, height: usize, channels: usize) -> Self {
+        Plane {
+            width,
+            height,
+            data: vec![0.0; width * height * channels],
+            channels,
+        }
+    }
+
+    fn at(&self, x: usize, y: usize, c: usize) -> f32 {
+        self.data[(y * self.width + x) * self.channels + c]
+    }
+}
+
+/// Binomial weights of the 5-tap filter.
+const TAPS: [f32; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
+
+/// Reflects an index into 0 … n − 1 (edge pixel not repeated).
+fn reflect(i: isize, n: usize) -> usize {
+    let n = n as isize;
+    if n == 1 {
+        return 0;
+    }
+    let mut i = i;
+    if i < 0 {
+        i = -i;
+    }
+    if i >= n {
+        i = 2 * (n - 1) - i;
+    }
+    i.clamp(0, n - 1) as usize
+}
+
+/// Blurs with the separable binomial filter and keeps every other pixel.
+fn reduce(p: &Plane) -> Plane {
+    let (w, h, ch) = (p.width, p.height, p.channels);
+    let (nw, nh) = (w.div_ceil(2), h.div_ceil(2));
+    // Horizontal pass at the kept columns, then vertical at the kept rows.
+    let mut mid = Plane::new(nw, h, ch);
+    for y in 0..h {
+        for x in 0..nw {
+            for c in 0..ch {
+                let mut s = 0.0;
+                for (k, t) in TAPS.iter().enumerate() {
+                    s += t * p.at(reflect(2 * x as isize + k as isize - 2, w), y, c);
+                }
+                mid.data[(y * nw + x) * ch + c] = s;
+            }
+        }
+    }
+    let mut out = Plane::new(nw, nh, ch);
+    for y in 0..nh {
+        for x in 0..nw {
+            for c in 0..ch {
+                let mut s = 0.0;
+                for (k, t) in TAPS.iter().enumerate() {
+                    s += t * mid.at(x, reflect(2 * y as isize + k as isize - 2, h), c);
+                }
+                out.data[(y * nw + x) * ch + c] = s;
+            }
+        }
+    }
+    out
+}
+
+/// Doubles a plane to `width` × `height` (zero insertion and the binomial filter × 4, done as
+/// the equivalent two-tap / three-tap interpolation per parity).
+fn expand(p: &Plane, width: usize, height: usize) -> Plane {
+    let ch = p.channels;
+    let sample = |q: &Plane, x: usize, y: usize, c: usize, horizontal: bool| -> f32 {
+        // Output index i maps to input i / 2: even i → taps (1, 6, 1)/8 around i/2, odd i →
+        // (4, 4)/8 between (i − 1)/2 and (i + 1)/2.
+        let (n, i) = if horizontal {
+            (q.width, x)
+        } else {
+            (q.height, y)
+        };
+        let get = |j: isize| {
+            let j = reflect(j, n);
+            if horizontal {
+                q.at(j, y, c)
+            } else {
+                q.at(x, j, c)
+            }
+        };
+        let half = (i / 2) as isize;
+        if i % 2 == 0 {
+            (get(half - 1) + 6.0 * get(half) + get(half + 1)) / 8.0
+        } else {
+            (get(half) + get(half + 1)) / 2.0
+        }
+    };
+    let mut mid = Plane::new(width, p.height, ch);
+    for y in 0..p.height {
+        for x in 0..width {
+            for c in 0..ch {
+                mid.data[(y * width + x) * ch + c] = sample(p, x, y, c, true);
+            }
+        }
+    }
+    let mut out = Plane::new(width, height, ch);
+    for y in 0..height {
+        for x in 0..width {
+            for c in 0..ch {
+                out.data[(y * width + x) * ch + c] = sample(&mid, x, y, c, false);
+            }
+        }
+    }
+    out
+}
+
+/// The Gaussian pyramid: `levels` planes, each half the size of the one before.
+pub fn gaussian(p: &Plane, levels: usize) -> Vec<Plane> {
+    let mut out = vec![p.clone()];
+    while out.len() < levels.max(1) {
+        let last = out.last().expect("non-empty");
+        if last.width < 2 && last.height < 2 {
+            break;
+        }
+        out.push(reduce(last));
+    }
+    out
+}
+
+/// Blends `front` over `back` by `mask` (one channel, 0 … 1) with Laplacian pyramids of
+/// `levels` levels.
+pub fn blend(front: &Plane, back: &Plane, mask: &Plane, levels: usize) -> Plane {
+    let ga = gaussian(front, levels);
+    let gb = gaussian(back, levels);
+    let gm = gaussian(mask, levels);
+    let n = ga.len();
+    // Mixed top level, then each band added back while expanding.
+    let mix = |a: &Plane, b: &Plane, m: &Plane| {
+        let mut out = Plane::new(a.width, a.height, a.channels);
+        for i in 0..a.width * a.height {
+            let w = m.data[i];
+            for c in 0..a.channels {
+                let k = i * a.channels + c;
+                out.data[k] = w * a.data[k] + (1.0 - w) * b.data[k];
+            }
+        }
+        out
+    };
+    let mut out = mix(&ga[n - 1], &gb[n - 1], &gm[n - 1]);
+    for l in (0..n - 1).rev() {
+        let (w, h) = (ga[l].width, ga[l].height);
+        let mut next = expand(&out, w, h);
+        let (ua, ub) = (expand(&ga[l + 1], w, h), expand(&gb[l + 1], w, h));
+        for i in 0..w * h {
+            let wm = gm[l].data[i];
+            for c in 0..next.channels {
+                let k = i * next.channels + c;
+                let band_a = ga[l].data[k] - ua.data[k];
+                let band_b = gb[l].data[k] - ub.data[k];
+                next.data[k] += wm * band_a + (1.0 - wm) * band_b;
+            }
+        }
+        out = next;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ramp(w: usize, h: usize) -> Plane {
+        let mut p = Plane::new(w, h, 3);
+        for y in 0..h {
+            for x in 0..w {
+                for c in 0..3 {
+                    p.data[(y * w + x) * 3 + c] = (x * 7 + y * 3 + c * 11) as f32 % 255.0;
+                }
+            }
+        }
+        p
+    }
+
+    #[test]
+    fn a_zero_mask_gives_back_the_background_and_a_full_one_the_front() {
+        let (a, b) = (ramp(37, 29), Plane::new(37, 29, 3));
+        let zero = Plane::new(37, 29, 1);
+        let mut one = Plane::new(37, 29, 1);
+        one.data.iter_mut().for_each(|v| *v = 1.0);
+        let back = blend(&a, &b, &zero, 4);
+        assert!(back.data.iter().all(|v| v.abs() < 1e-3));
+        let front = blend(&a, &b, &one, 4);
+        for (x, y) in front.data.iter().zip(&a.data) {
+            assert!((x - y).abs() < 1e-3, "{x} vs {y}");
+        }
+    }
+
+    #[test]
+    fn a_hard_mask_edge_becomes_a_smooth_transition() {
+        let (w, h) = (64, 8);
+        let mut white = Plane::new(w, h, 3);
+        white.data.iter_mut().for_each(|v| *v = 255.0);
+        let black = Plane::new(w, h, 3);
+        let mut mask = Plane::new(w, h, 1);
+        for y in 0..h {
+            for x in 32..w {
+                mask.data[y * w + x] = 1.0;
+            }
+        }
+        let out = blend(&white, &black, &mask, 5);
+        let row: Vec<f32> = (0..w).map(|x| out.data[(4 * w + x) * 3]).collect();
+        // Monotone rise from black to white around the edge, no step larger than a quarter.
+        assert!(row[0] < 5.0 && row[w - 1] > 250.0, "{row:?}");
+        for x in 1..w {
+            assert!(row[x] >= row[x - 1] - 1.0, "{row:?}");
+            assert!(row[x] - row[x - 1] < 64.0, "step at {x}: {row:?}");
+        }
+    }
+}

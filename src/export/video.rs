@@ -1,0 +1,185 @@
+//! The edited video: every frame inside a segment re-composited with its transformed weights,
+//! streamed through the media pipeline (original audio copied packet for packet, every
+//! timestamp kept); frames outside segments and frames without a face pass through untouched.
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::Context;
+use image::RgbImage;
+
+use crate::appearance::clip::{AppearanceSettings, ProjectRenderer};
+use crate::composite::{Composite, FaceAppearance, FaceCompositor};
+use crate::face::Template;
+use crate::face::rig::Rig;
+use crate::fit::{Pose, Presence};
+use crate::mapping::ModelSet;
+use crate::media::pipeline::{Edit, FrameProcessor, Progress, TranscodeOptions, TranscodeReport};
+use crate::media::{EncodeSettings, VideoFrame, transcode};
+use crate::project::Project;
+
+/// Which appearance model re-renders the face.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum AppearanceKind {
+    /// The frame's own pixels carried onto the new geometry and relit (default).
+    #[default]
+    Warp,
+    /// The clip's static albedo under the SH lighting (the paper's model).
+    Albedo,
+}
+
+struct FrameEdit {
+    pose: Pose,
+    source: Vec<f32>,
+    target: Vec<f32>,
+}
+
+/// The per-frame work of an expression export, prepared before the export starts.
+pub struct ExpressionEdit {
+    compositor: FaceCompositor,
+    frames: Vec<Option<FrameEdit>>,
+}
+
+impl ExpressionEdit {
+    /// The edit of a tracked project whose transformed curves are current (see
+    /// [`crate::transform::ensure_transformed`]), with the clip's appearance estimated by
+    /// `renderer`.
+    pub fn new(
+        project: &Project,
+        renderer: &ProjectRenderer,
+        kind: AppearanceKind,
+    ) -> anyhow::Result<Self> {
+        let perf = project
+            .performance
+            .as_ref()
+            .context("the project has no tracking yet; run `moodshift track` first")?;
+        let curves = project
+            .transformed
+            .as_ref()
+            .context("the project's transformation has not been computed")?;
+        let template = Template::bundled();
+        let rig = Rig::for_subject(&template, &perf.identity);
+        let appearance = match kind {
+            AppearanceKind::Warp => FaceAppearance::Warp,
+            AppearanceKind::Albedo => FaceAppearance::Albedo(renderer.appearance.albedo.clone()),
+        };
+        let compositor = FaceCompositor::new(
+            template,
+            rig,
+            perf.camera,
+            renderer.appearance.lighting,
+            appearance,
+        );
+        let frames = perf
+            .frames
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let target = curves.frames.get(i)?;
+                let inside = project.segments.iter().any(|s| s.contains(i));
+                if !inside || f.presence == Presence::Absent || *target == f.weights {
+                    return None;
+                }
+                Some(FrameEdit {
+                    pose: f.pose?,
+                    source: f.weights.clone(),
+                    target: target.clone(),
+                })
+            })
+            .collect();
+        Ok(ExpressionEdit { compositor, frames })
+    }
+
+    /// Frames the edit changes.
+    pub fn edited_frames(&self) -> usize {
+        self.frames.iter().filter(|f| f.is_some()).count()
+    }
+
+    /// The target mesh of frame `index` in image coordinates, when the frame is edited.
+    pub fn target_points(&self, index: usize) -> Option<Vec<[f32; 3]>> {
+        let edit = self.frames.get(index)?.as_ref()?;
+        Some(self.compositor.project(&edit.pose, &edit.target))
+    }
+
+    /// Re-composites frame `index` in place; none when the frame is not edited.
+    pub fn compose(&self, index: usize, image: &mut RgbImage) -> Option<Composite> {
+        let edit = self.frames.get(index)?.as_ref()?;
+        self.compositor
+            .compose(image, &edit.pose, &edit.source, &edit.target)
+    }
+}
+
+impl FrameProcessor for ExpressionEdit {
+    fn wants_frame(&self, index: usize) -> bool {
+        self.frames.get(index).is_some_and(Option::is_some)
+    }
+
+    fn process(&self, frame: &mut VideoFrame) -> anyhow::Result<Edit> {
+        Ok(match self.compose(frame.index, &mut frame.image) {
+            Some(c) => Edit::Region(c.rect),
+            None => Edit::Unchanged,
+        })
+    }
+}
+
+/// Options of [`export_project`].
+pub struct ExportOptions<'a> {
+    /// Encoder settings.
+    pub settings: EncodeSettings,
+    /// Appearance model.
+    pub appearance: AppearanceKind,
+    /// Replace an existing output.
+    pub overwrite: bool,
+    /// Stops the export (the partial file is removed).
+    pub cancel: Option<&'a AtomicBool>,
+    /// Called after each frame is written.
+    pub progress: Option<&'a (dyn Fn(Progress) + Sync)>,
+}
+
+/// What an export did.
+pub struct ExportReport {
+    /// The transcode.
+    pub transcode: TranscodeReport,
+    /// Frames whose face was replaced.
+    pub edited: usize,
+    /// Whether the transformation was computed now (else the project's cache was current).
+    pub transformed_now: bool,
+    /// Estimating the clip's lighting and albedo, ms.
+    pub appearance_ms: f64,
+}
+
+/// Exports a tracked project with its timeline applied to `output`: the transformation is
+/// brought up to date (and cached in the project file), the appearance estimated, and the
+/// video streamed through [`ExpressionEdit`].
+pub fn export_project(
+    project_path: &Path,
+    output: &Path,
+    models: &ModelSet,
+    options: &ExportOptions<'_>,
+) -> anyhow::Result<ExportReport> {
+    let mut project = Project::load(project_path)?;
+    let video = project.verify_source(project_path)?;
+    let transformed_now = crate::transform::ensure_transformed(&mut project, models)?;
+    if transformed_now {
+        project.save(project_path)?;
+    }
+    let renderer = ProjectRenderer::open(project_path, &AppearanceSettings::default())?;
+    let edit = ExpressionEdit::new(&project, &renderer, options.appearance)?;
+    let transcode = transcode(
+        &video,
+        output,
+        &edit,
+        &TranscodeOptions {
+            settings: options.settings.clone(),
+            overwrite: options.overwrite,
+            cancel: options.cancel,
+            progress: options.progress,
+        },
+    )?;
+    Ok(ExportReport {
+        transcode,
+        edited: edit.edited_frames(),
+        transformed_now,
+        appearance_ms: renderer.estimate_ms,
+    })
+}
