@@ -547,6 +547,9 @@ fn run(command: Command) -> anyhow::Result<()> {
             println!();
             let rows = bench::run_tracking(&options)?;
             bench::print_tracking(&rows);
+            println!();
+            let rows = bench::export::run_export(&options)?;
+            bench::export::print_export(&rows);
             Ok(())
         }
     }

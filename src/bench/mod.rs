@@ -1,5 +1,7 @@
 //! `moodshift bench`: end-to-end throughput of the media stage beside the ffmpeg CLI on the same
-//! file, in the same run.
+//! file, in the same run; the tracking stages per frame; the edited export ([`export`]).
+
+pub mod export;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -526,6 +528,8 @@ fn encode_fps(path: &Path, out: &Path, settings: &EncodeSettings) -> anyhow::Res
     Ok(total as f64 / start.elapsed().as_secs_f64())
 }
 
+/// `ffmpeg -i IN -c:v libx264 -preset P -crf C -c:a copy OUT` frames per second (none without
+/// the ffmpeg CLI).
 fn ffmpeg_transcode_fps(
     path: &Path,
     out: &Path,

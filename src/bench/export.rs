@@ -1,0 +1,169 @@
+//! The end-to-end export benchmark: a face clip at 640×480, 1280×720 and 1920×1080 tracked,
+//! given one neutral → happy segment over the whole clip and exported, beside a plain ffmpeg
+//! transcode of the same file in the same run; with the per-frame cost of each stage (the
+//! paper's Table 1).
+
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+
+use super::BenchOptions;
+use crate::appearance::clip::{AppearanceSettings, ProjectRenderer};
+use crate::export::video::{AppearanceKind, ExportOptions, ExpressionEdit, export_project};
+use crate::mapping::ModelSet;
+use crate::media::FrameReader;
+use crate::media::encode::EncodeSettings;
+use crate::project::{Project, Segment, track_project};
+
+/// One clip's export figures.
+#[derive(Clone, Debug)]
+pub struct ExportBenchRow {
+    /// Frame size.
+    pub clip: String,
+    /// Frames in the clip.
+    pub frames: usize,
+    /// Tracking and fitting (landmarks + clip fit), ms per frame.
+    pub track_ms: f64,
+    /// The transformation (mapping, window, QP) of the whole clip, ms per frame.
+    pub transform_ms: f64,
+    /// Re-rendering and blending one frame's face (one thread), ms.
+    pub composite_ms: f64,
+    /// Our export end to end (appearance estimate, decode, composite, encode, audio copy),
+    /// frames per second.
+    pub export_fps: f64,
+    /// `ffmpeg -i IN -c:v libx264 -preset P -crf C -c:a copy OUT` on the same file.
+    pub ffmpeg_fps: f64,
+}
+
+/// Sizes the export is measured at.
+pub const SIZES: [(u32, u32); 3] = [(640, 480), (1280, 720), (1920, 1080)];
+
+/// Runs the export benchmark.
+pub fn run_export(options: &BenchOptions) -> anyhow::Result<Vec<ExportBenchRow>> {
+    let dir = tempfile::tempdir().context("creating a scratch folder")?;
+    let never = AtomicBool::new(false);
+    let mut rows = Vec::new();
+    for (w, h) in SIZES {
+        let clip = dir.path().join(format!("export_{w}x{h}.mp4"));
+        let status = Command::new("ffmpeg")
+            .args(["-y", "-v", "error", "-i"])
+            .arg(crate::samples::demo_clip())
+            .arg("-vf")
+            .arg(format!("scale=-2:{h},pad={w}:{h}:(ow-iw)/2:0"))
+            .args(["-c:v", "libx264", "-preset", "veryfast", "-c:a", "copy"])
+            .arg(&clip)
+            .status()
+            .context("running the ffmpeg CLI (install ffmpeg)")?;
+        if !status.success() {
+            bail!("ffmpeg could not scale the demo clip to {w}x{h}");
+        }
+        let project = dir.path().join(format!("export_{w}x{h}.ron"));
+        Project::new(&clip, &project, Default::default())?.save(&project)?;
+        let start = Instant::now();
+        let tracked = track_project(&project, &|_, _| {}, &never)?;
+        let frames = tracked.frames;
+        let track_ms = start.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
+        let mut p = Project::load(&project)?;
+        p.segments.push(Segment {
+            start: 0,
+            end: frames,
+            expression: "happy".into(),
+            intensity: 1.0,
+            ease_in: 0,
+            ease_out: 0,
+            source: Some("neutral".into()),
+        });
+        let models = ModelSet::bundled();
+        let start = Instant::now();
+        crate::transform::ensure_transformed(&mut p, models)?;
+        let transform_ms = start.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
+        p.save(&project)?;
+        // Composite alone, one thread, on decoded frames.
+        let renderer = ProjectRenderer::open(&project, &AppearanceSettings::default())?;
+        let edit = ExpressionEdit::new(&p, &renderer, AppearanceKind::Warp)?;
+        let mut reader = FrameReader::open(&clip)?;
+        let images: Vec<(usize, image::RgbImage)> = (0..frames)
+            .step_by(4)
+            .map(|n| Ok((n, reader.frame(n)?.image)))
+            .collect::<anyhow::Result<_>>()?;
+        let start = Instant::now();
+        let mut composed = 0usize;
+        for (n, mut img) in images {
+            composed += usize::from(edit.compose(n, &mut img).is_some());
+        }
+        let composite_ms = start.elapsed().as_secs_f64() * 1e3 / composed.max(1) as f64;
+        let mut best_export = 0.0f64;
+        let mut best_ffmpeg = 0.0f64;
+        for _ in 0..options.repeat.max(1) {
+            let out = dir.path().join(format!("ours_{w}x{h}.mp4"));
+            let report = export_project(
+                &project,
+                &out,
+                models,
+                &ExportOptions {
+                    settings: EncodeSettings {
+                        crf: options.crf,
+                        preset: options.preset,
+                        ..EncodeSettings::default()
+                    },
+                    appearance: AppearanceKind::Warp,
+                    overwrite: true,
+                    cancel: None,
+                    progress: None,
+                },
+            )?;
+            let seconds = report.transcode.seconds + report.appearance_ms / 1e3;
+            best_export = best_export.max(report.transcode.frames as f64 / seconds.max(1e-9));
+            let theirs = dir.path().join(format!("ffmpeg_{w}x{h}.mp4"));
+            let f = super::ffmpeg_transcode_fps(&clip, &theirs, options, frames)?
+                .context("the ffmpeg CLI is needed for the baseline (install ffmpeg)")?;
+            best_ffmpeg = best_ffmpeg.max(f);
+        }
+        rows.push(ExportBenchRow {
+            clip: format!("{w}x{h}"),
+            frames,
+            track_ms,
+            transform_ms,
+            composite_ms,
+            export_fps: best_export,
+            ffmpeg_fps: best_ffmpeg,
+        });
+    }
+    Ok(rows)
+}
+
+/// Prints export rows as a table.
+pub fn print_export(rows: &[ExportBenchRow]) {
+    println!(
+        "export with a neutral → happy segment over the whole clip (tracked beforehand), beside a plain ffmpeg transcode of the same file"
+    );
+    println!(
+        "{:<10} {:>6} {:>15} {:>16} {:>16} {:>11} {:>11} {:>7}",
+        "clip",
+        "frames",
+        "track ms/fr",
+        "transform ms/fr",
+        "composite ms/fr",
+        "export fps",
+        "ffmpeg fps",
+        "ratio"
+    );
+    for r in rows {
+        println!(
+            "{:<10} {:>6} {:>15.2} {:>16.3} {:>16.2} {:>11.1} {:>11.1} {:>6.2}×",
+            r.clip,
+            r.frames,
+            r.track_ms,
+            r.transform_ms,
+            r.composite_ms,
+            r.export_fps,
+            r.ffmpeg_fps,
+            r.export_fps / r.ffmpeg_fps.max(1e-9)
+        );
+    }
+    println!(
+        "(track = landmarks + clip fit; transform = mapping + Eq. 6; composite = re-render + mouth warp + pyramid blend, one thread; export = appearance estimate + decode + composite + encode + audio copy, both cores)"
+    );
+}
