@@ -30,6 +30,9 @@ fn every_command_has_help() {
         &["train", "--help"],
         &["detect", "--help"],
         &["map", "--help"],
+        &["export", "--help"],
+        &["transform", "--help"],
+        &["preview", "--help"],
         &["segment", "--help"],
         &["segment", "add", "--help"],
         &["segment", "set", "--help"],
@@ -122,17 +125,28 @@ fn transcode_and_demo_write_their_outputs() {
     let demo = dir.path().join("out/demo.mp4");
     let o = moodshift(&["demo", "-o", demo.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // The demo makes the bundled talking clip (carphone, 176×144, 120 frames) happy.
     assert_eq!(common::ffprobe_frame_count(&demo), 120);
-    let (audio, _) = common::ffprobe_packets(&demo, "a", 0);
-    let (original, _) = common::ffprobe_packets(&moodshift::samples::demo_clip(), "a", 0);
-    assert_eq!(audio, original, "demo audio copied packet for packet");
-    // The demo also tracks the sample into a project and exports its curves.
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("120 frames (120 with the new expression)"),
+        "{out}"
+    );
     let project = moodshift::project::Project::load(&demo.with_extension("ron")).unwrap();
-    assert_eq!(project.performance.unwrap().frames.len(), 120);
-    let curves = std::fs::read_to_string(demo.with_extension("livelink.csv")).unwrap();
-    assert_eq!(curves.lines().count(), 121);
+    assert_eq!(project.performance.as_ref().unwrap().frames.len(), 120);
+    assert_eq!(project.segments.len(), 1);
+    assert!(
+        project.transformed.is_some(),
+        "the transformation is cached"
+    );
+    for curves in ["livelink.csv", "happy.livelink.csv"] {
+        let text = std::fs::read_to_string(demo.with_extension(curves)).unwrap();
+        assert_eq!(text.lines().count(), 121, "{curves}");
+    }
+    let sheet = image::open(demo.with_extension("sheet.png")).unwrap();
+    assert_eq!((sheet.width(), sheet.height()), (4 * 352, 2 * 288));
     let render = image::open(demo.with_extension("render.png")).unwrap();
-    assert_eq!((render.width(), render.height()), (4 * 480, 480));
+    assert_eq!((render.width(), render.height()), (4 * 176, 144));
 }
 
 #[test]
@@ -558,4 +572,66 @@ fn segments_and_transformed_curves_from_the_command_line() {
             .unwrap()
             .contains("transformed:")
     );
+}
+
+#[test]
+fn transform_preview_and_export_from_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sad.mp4");
+    let carphone = moodshift::samples::carphone();
+    let c = carphone.to_str().unwrap();
+    let o = moodshift(&[
+        "transform",
+        c,
+        "--to",
+        "sad",
+        "--from",
+        "neutral",
+        "--segment",
+        "10..60",
+        "--ease",
+        "5",
+        "-o",
+        out.to_str().unwrap(),
+        "--preset",
+        "veryfast",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        text.contains("120 frames (50 with the new expression)"),
+        "{text}"
+    );
+    assert_eq!(common::ffprobe_frame_count(&out), 120);
+    // The project is kept beside the output; running again without --overwrite is refused.
+    let project = out.with_extension("ron");
+    let p = project.to_str().unwrap();
+    let o = moodshift(&["transform", c, "--to", "sad", "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
+    // Preview: source | result | mesh, three frames wide.
+    let png = dir.path().join("p.png");
+    let o = moodshift(&["preview", p, "--frame", "30", "-o", png.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = image::open(&png).unwrap();
+    assert_eq!((img.width(), img.height()), (3 * 176, 144));
+    let o = moodshift(&[
+        "preview",
+        p,
+        "--frame",
+        "500",
+        "-o",
+        png.to_str().unwrap(),
+        "--overwrite",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("out of range"), "{}", stderr(&o));
+    // Export of a project without segments says what to do.
+    let o = moodshift(&["segment", "remove", p, "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let again = dir.path().join("again.mp4");
+    let o = moodshift(&["export", p, "-o", again.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("segment add"), "{}", stderr(&o));
+    assert!(!again.exists());
 }

@@ -1,5 +1,5 @@
 //! The edited video (issue 9): the face re-composited inside segments, everything else passed
-//! through; on the bundled demo clip (a real face with AAC audio), tracked here.
+//! through; on the bundled demo clip (a real face photo in motion, with AAC speech), tracked here.
 
 mod common;
 
@@ -13,7 +13,8 @@ use moodshift::mapping::ModelSet;
 use moodshift::media::FrameReader;
 use moodshift::project::{Project, Segment, track_project};
 
-/// A tracked project of the demo clip in a fresh folder, with one happy segment.
+/// A tracked project of the demo clip in a fresh folder, with one neutral → sad segment (frames
+/// 30–100, 5-frame eases).
 fn tracked_demo(dir: &Path) -> PathBuf {
     let video = dir.join("demo.mp4");
     std::fs::copy(moodshift::samples::demo_clip(), &video).unwrap();
