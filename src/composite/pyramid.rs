@@ -211,18 +211,21 @@ mod tests {
 
     #[test]
     fn a_hard_mask_edge_becomes_a_smooth_transition() {
-        let (w, h) = (64, 8);
+        // Wide enough that the coarsest level (1/8 of the size at 4 levels) still resolves the
+        // two halves; on a picture only a few coarse pixels wide the lowest band would spread
+        // the mask over the whole width.
+        let (w, h) = (256, 32);
         let mut white = Plane::new(w, h, 3);
         white.data.iter_mut().for_each(|v| *v = 255.0);
         let black = Plane::new(w, h, 3);
         let mut mask = Plane::new(w, h, 1);
         for y in 0..h {
-            for x in 32..w {
+            for x in w / 2..w {
                 mask.data[y * w + x] = 1.0;
             }
         }
-        let out = blend(&white, &black, &mask, 5);
-        let row: Vec<f32> = (0..w).map(|x| out.data[(4 * w + x) * 3]).collect();
+        let out = blend(&white, &black, &mask, 4);
+        let row: Vec<f32> = (0..w).map(|x| out.data[(h / 2 * w + x) * 3]).collect();
         // Monotone rise from black to white around the edge, no step larger than a quarter.
         assert!(row[0] < 5.0 && row[w - 1] > 250.0, "{row:?}");
         for x in 1..w {
