@@ -28,15 +28,9 @@ fn transform_stage(c: &mut Criterion) {
     let s: Vec<f64> = v.iter().map(|&x| f64::from(x)).collect();
     let mut group = c.benchmark_group("transform");
     group.bench_function("lip_qp_frame", |b| b.iter(|| qp.solve(&a, &s).unwrap()));
-    project.segments.push(Segment {
-        start: 0,
-        end: project.video.frames,
-        expression: "happy".into(),
-        intensity: 1.0,
-        ease_in: 0,
-        ease_out: 0,
-        source: Some("neutral".into()),
-    });
+    project
+        .segments
+        .push(Segment::new(0, project.video.frames, "happy").from_source("neutral"));
     group.sample_size(20);
     group.bench_function("segment_120_frames", |b| {
         b.iter(|| transform::transform(&project, models).unwrap())

@@ -9,12 +9,12 @@ use image::RgbImage;
 use moodshift::appearance::clip::{AppearanceSettings, ProjectRenderer};
 use moodshift::export::video::{AppearanceKind, ExportOptions, ExpressionEdit, export_project};
 use moodshift::mapping::{Expression, ModelSet};
-use moodshift::media::{EncodeSettings, FrameReader, Progress};
+use moodshift::media::{EncodeSettings, FrameReader};
 use moodshift::project::{Project, Segment};
 use moodshift::track::TrackerSettings;
 use moodshift::transform::timeline::{parse_duration, parse_time};
 
-use crate::{EncodeArgs, cancel_flag, progress_bar};
+use crate::{EncodeArgs, cancel_flag, frame_progress, progress_bar};
 
 /// `moodshift export PROJECT -o OUT`.
 pub fn run_export(
@@ -35,12 +35,7 @@ pub fn run_export(
     }
     let cancel = cancel_flag();
     let bar = progress_bar("exporting");
-    let progress = |p: Progress| {
-        if bar.length() != Some(p.total as u64) {
-            bar.set_length(p.total as u64);
-        }
-        bar.set_position(p.done as u64);
-    };
+    let progress = frame_progress(&bar);
     let result = export_project(
         project,
         output,
@@ -253,15 +248,8 @@ pub fn run_demo(output: &Path) -> anyhow::Result<()> {
     crate::run_track(&project)?;
     p = Project::load(&project)?;
     let frames = p.video.frames;
-    p.segments.push(Segment {
-        start: 0,
-        end: frames,
-        expression: "happy".into(),
-        intensity: 1.0,
-        ease_in: 0,
-        ease_out: 0,
-        source: Some("neutral".into()),
-    });
+    p.segments
+        .push(Segment::new(0, frames, "happy").from_source("neutral"));
     p.save(&project)?;
     let encode = EncodeArgs {
         crf: 18.0,

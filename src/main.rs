@@ -567,6 +567,16 @@ fn progress_bar(what: &str) -> ProgressBar {
     bar
 }
 
+/// Moves `bar` along with an export's progress.
+fn frame_progress(bar: &ProgressBar) -> impl Fn(Progress) + Sync + '_ {
+    move |p: Progress| {
+        if bar.length() != Some(p.total as u64) {
+            bar.set_length(p.total as u64);
+        }
+        bar.set_position(p.done as u64);
+    }
+}
+
 fn cancel_flag() -> Arc<AtomicBool> {
     let cancel = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&cancel);
@@ -1076,12 +1086,7 @@ fn run_transcode(
 ) -> anyhow::Result<()> {
     let cancel = cancel_flag();
     let bar = progress_bar("encoding");
-    let progress = |p: Progress| {
-        if bar.length() != Some(p.total as u64) {
-            bar.set_length(p.total as u64);
-        }
-        bar.set_position(p.done as u64);
-    };
+    let progress = frame_progress(&bar);
     let result = transcode(
         input,
         output,

@@ -38,24 +38,22 @@ fn tracked_demo(dir: &Path) -> PathBuf {
     path
 }
 
+fn options() -> ExportOptions<'static> {
+    ExportOptions {
+        settings: Default::default(),
+        appearance: AppearanceKind::Warp,
+        overwrite: false,
+        cancel: None,
+        progress: None,
+    }
+}
+
 #[test]
 fn export_keeps_frames_timestamps_and_audio_and_edits_only_the_segment() {
     let dir = tempfile::tempdir().unwrap();
     let project = tracked_demo(dir.path());
     let out = dir.path().join("out.mp4");
-    let report = export_project(
-        &project,
-        &out,
-        ModelSet::bundled(),
-        &ExportOptions {
-            settings: Default::default(),
-            appearance: AppearanceKind::Warp,
-            overwrite: false,
-            cancel: None,
-            progress: None,
-        },
-    )
-    .unwrap();
+    let report = export_project(&project, &out, ModelSet::bundled(), &options()).unwrap();
     let source = dir.path().join("demo.mp4");
     assert_eq!(report.transcode.frames, 120);
     assert_eq!(report.edited, 70, "every frame of the segment has a face");
@@ -84,13 +82,7 @@ fn export_keeps_frames_timestamps_and_audio_and_edits_only_the_segment() {
         &project,
         &dir.path().join("again.mp4"),
         ModelSet::bundled(),
-        &ExportOptions {
-            settings: Default::default(),
-            appearance: AppearanceKind::Warp,
-            overwrite: false,
-            cancel: None,
-            progress: None,
-        },
+        &options(),
     )
     .unwrap();
     assert!(!again.transformed_now);

@@ -66,15 +66,8 @@ pub fn run_export(options: &BenchOptions) -> anyhow::Result<Vec<ExportBenchRow>>
         let frames = tracked.frames;
         let track_ms = start.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
         let mut p = Project::load(&project)?;
-        p.segments.push(Segment {
-            start: 0,
-            end: frames,
-            expression: "happy".into(),
-            intensity: 1.0,
-            ease_in: 0,
-            ease_out: 0,
-            source: Some("neutral".into()),
-        });
+        p.segments
+            .push(Segment::new(0, frames, "happy").from_source("neutral"));
         let models = ModelSet::bundled();
         let start = Instant::now();
         crate::transform::ensure_transformed(&mut p, models)?;

@@ -401,15 +401,7 @@ fn bench_fit(track: &crate::track::VideoTrack) -> anyhow::Result<(f64, f64, f64,
             }
         })
         .collect();
-    let segment = crate::project::Segment {
-        start: 0,
-        end: all.len(),
-        expression: "happy".into(),
-        intensity: 1.0,
-        ease_in: 0,
-        ease_out: 0,
-        source: Some("neutral".into()),
-    };
+    let segment = crate::project::Segment::new(0, all.len(), "happy").from_source("neutral");
     let transformer = crate::transform::Transformer::new(
         &fit.neutral,
         &crate::project::TransformSettings::default(),

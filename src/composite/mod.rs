@@ -125,6 +125,19 @@ fn inner_lip_loop() -> Vec<usize> {
     ids
 }
 
+/// The lower and upper corners of the points' bounding box.
+fn bounds(p: &[[f32; 2]]) -> ([f32; 2], [f32; 2]) {
+    p.iter().fold(
+        ([f32::MAX, f32::MAX], [f32::MIN, f32::MIN]),
+        |(lo, hi), q| {
+            (
+                [lo[0].min(q[0]), lo[1].min(q[1])],
+                [hi[0].max(q[0]), hi[1].max(q[1])],
+            )
+        },
+    )
+}
+
 fn polygon_area(p: &[[f32; 2]]) -> f32 {
     let mut a = 0.0;
     for i in 0..p.len() {
@@ -268,30 +281,11 @@ impl FaceCompositor {
                 ]
             };
             let (cd, cs) = (centre(&mouth_dst), centre(&mouth_src));
-            let lo_x = mouth_dst
-                .iter()
-                .map(|p| p[0])
-                .fold(f32::MAX, f32::min)
-                .floor()
-                .max(rect.x0 as f32) as usize;
-            let hi_x = mouth_dst
-                .iter()
-                .map(|p| p[0])
-                .fold(f32::MIN, f32::max)
-                .ceil()
-                .min(rect.x1 as f32 - 1.0) as usize;
-            let lo_y = mouth_dst
-                .iter()
-                .map(|p| p[1])
-                .fold(f32::MAX, f32::min)
-                .floor()
-                .max(rect.y0 as f32) as usize;
-            let hi_y = mouth_dst
-                .iter()
-                .map(|p| p[1])
-                .fold(f32::MIN, f32::max)
-                .ceil()
-                .min(rect.y1 as f32 - 1.0) as usize;
+            let (lo, hi) = bounds(&mouth_dst);
+            let lo_x = lo[0].floor().max(rect.x0 as f32) as usize;
+            let hi_x = hi[0].ceil().min(rect.x1 as f32 - 1.0) as usize;
+            let lo_y = lo[1].floor().max(rect.y0 as f32) as usize;
+            let hi_y = hi[1].ceil().min(rect.y1 as f32 - 1.0) as usize;
             let n = mouth_dst.len();
             for y in lo_y..=hi_y {
                 for x in lo_x..=hi_x {

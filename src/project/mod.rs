@@ -175,6 +175,26 @@ pub struct Segment {
 }
 
 impl Segment {
+    /// A segment of frames `[start, end)` to `expression` at full intensity, without eases,
+    /// its source detected.
+    pub fn new(start: usize, end: usize, expression: &str) -> Self {
+        Segment {
+            start,
+            end,
+            expression: expression.to_string(),
+            intensity: 1.0,
+            ease_in: 0,
+            ease_out: 0,
+            source: None,
+        }
+    }
+
+    /// The same segment with its source expression given.
+    pub fn from_source(mut self, source: &str) -> Self {
+        self.source = Some(source.to_string());
+        self
+    }
+
     /// Whether the segment covers `frame`.
     pub fn contains(&self, frame: usize) -> bool {
         (self.start..self.end).contains(&frame)
