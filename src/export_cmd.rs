@@ -142,6 +142,13 @@ pub fn run_transform_video(
         .map_err(anyhow::Error::msg)?;
     project.save(&project_path)?;
     crate::run_track(&project_path)?;
+    if Project::load(&project_path)?.performance.is_none() {
+        bail!(
+            "no face was found in {}; nothing to transform (the project {} is kept)",
+            input.display(),
+            project_path.display()
+        );
+    }
     run_export(&project_path, output, appearance, &[], encode)?;
     println!("project: {}", project_path.display());
     Ok(())

@@ -634,4 +634,19 @@ fn transform_preview_and_export_from_the_command_line() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("segment add"), "{}", stderr(&o));
     assert!(!again.exists());
+    // A video without a face: a clear message, no output.
+    let noface = dir.path().join("noface.mp4");
+    common::make_av_clip(&noface, 1);
+    let none = dir.path().join("none.mp4");
+    let o = moodshift(&[
+        "transform",
+        noface.to_str().unwrap(),
+        "--to",
+        "happy",
+        "-o",
+        none.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("no face was found"), "{}", stderr(&o));
+    assert!(!none.exists());
 }
