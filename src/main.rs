@@ -109,6 +109,11 @@ enum Command {
     Track {
         /// The project file.
         project: PathBuf,
+        /// Take the person's identity (neutral face) from this tracked project of the same
+        /// person — ideally a neutral shot — instead of estimating it from this clip, so that an
+        /// expression held through the whole clip is measured, not absorbed into the face.
+        #[arg(long, value_name = "PROJECT")]
+        identity_from: Option<PathBuf>,
     },
     /// Export a tracked project's blendshape curves.
     Curves {
@@ -417,7 +422,10 @@ fn run(command: Command) -> anyhow::Result<()> {
             let output = output.unwrap_or_else(|| input.with_extension("ron"));
             run_new(&input, &output, model, face, overwrite)
         }
-        Command::Track { project } => run_track(&project),
+        Command::Track {
+            project,
+            identity_from,
+        } => run_track_with(&project, identity_from.as_deref()),
         Command::Train {
             from,
             to,
@@ -614,10 +622,15 @@ fn run_new(
 }
 
 pub(crate) fn run_track(project: &Path) -> anyhow::Result<()> {
+    run_track_with(project, None)
+}
+
+fn run_track_with(project: &Path, identity_from: Option<&Path>) -> anyhow::Result<()> {
     let cancel = cancel_flag();
     let bar = progress_bar("tracking");
-    let result = moodshift::project::track_project(
+    let result = moodshift::project::track_project_with_identity(
         project,
+        identity_from,
         &|done, total| {
             bar.set_length(total as u64);
             bar.set_position(done as u64);

@@ -295,6 +295,21 @@ fn new_track_and_curves_from_the_command_line() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&csv).unwrap()).unwrap();
     assert_eq!(json["frames"].as_array().unwrap().len(), 120);
+    // A second project of the same person borrows the first one's identity.
+    let second = dir.path().join("second.ron");
+    let q = second.to_str().unwrap();
+    let o = moodshift(&["new", v, "-o", q]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = moodshift(&["track", q, "--identity-from", q]);
+    assert_eq!(o.status.code(), Some(1), "an untracked lender is refused");
+    assert!(stderr(&o).contains("not tracked"), "{}", stderr(&o));
+    let o = moodshift(&["track", q, "--identity-from", p]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        std::fs::read_to_string(&second)
+            .unwrap()
+            .contains("identity_from")
+    );
     // A malformed project names the problem.
     std::fs::write(&project, "(schema: 1, source: oops)").unwrap();
     let o = moodshift(&["track", p]);

@@ -403,3 +403,44 @@ fn example_project_loads_and_matches_its_video() {
     let csv = curves::render(&project, CurveFormat::Livelink).unwrap();
     assert_eq!(csv.lines().count(), 121);
 }
+
+#[test]
+fn identity_can_be_lent_by_another_project_of_the_same_person() {
+    let dir = tempfile::tempdir().unwrap();
+    let lender = copy_project(dir.path());
+    // A second project of the same video, tracked with the first one's identity.
+    let borrower = dir.path().join("borrower.ron");
+    Project::new(
+        &dir.path().join("carphone.mp4"),
+        &borrower,
+        TrackerSettings::default(),
+    )
+    .unwrap()
+    .save(&borrower)
+    .unwrap();
+    let never = AtomicBool::new(false);
+    // An untracked lender is refused with a message.
+    let untracked = carphone_project(&dir.path().join("."), "untracked");
+    let e = project::track_project_with_identity(&borrower, Some(&untracked), &|_, _| {}, &never)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("not tracked"), "{e}");
+    project::track_project_with_identity(&borrower, Some(&lender), &|_, _| {}, &never).unwrap();
+    let (a, b) = (
+        Project::load(&lender).unwrap(),
+        Project::load(&borrower).unwrap(),
+    );
+    let (pa, pb) = (a.performance.unwrap(), b.performance.unwrap());
+    assert_eq!(pb.identity, pa.identity, "the identity is taken as it is");
+    assert_eq!(pb.identity_from.as_deref(), Some(lender.as_path()));
+    assert!(pa.identity_from.is_none());
+    // Same person, same clip: the weights agree closely with the clip's own fit.
+    let mut worst = 0.0f32;
+    for (x, y) in pa.frames.iter().zip(&pb.frames) {
+        for (u, v) in x.weights.iter().zip(&y.weights) {
+            worst = worst.max((u - v).abs());
+        }
+    }
+    assert!(worst < 0.02, "largest weight difference {worst}");
+    assert!(pb.mean_error_iod < 0.015, "{}", pb.mean_error_iod);
+}

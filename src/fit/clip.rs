@@ -12,6 +12,9 @@
 //! 4. Every frame is fitted in order, warm-started from the previous one; a face lost for more
 //!    than a frame restarts cold. Absent frames stay absent; gaps of up to
 //!    [`MAX_INTERPOLATED_GAP`] frames between fitted frames are interpolated and flagged.
+//!
+//! A neutral given from another clip of the person ([`fit_clip_with_identity`]) replaces steps
+//! 1 and 3.
 
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
@@ -112,9 +115,29 @@ pub fn fit_clip(
     height: u32,
     settings: FitSettings,
 ) -> Option<ClipFit> {
+    fit_clip_with_identity(template, frames, width, height, settings, None)
+}
+
+/// [`fit_clip`] with the subject's neutral (468 vertices, cm, canonical frame) given instead of
+/// estimated — from another clip of the same person, so that an expression held through this
+/// whole clip is measured in the weights rather than absorbed into the face (steps 1 and 3 are
+/// skipped).
+pub fn fit_clip_with_identity(
+    template: &Template,
+    frames: &[Option<&[[f32; 3]]>],
+    width: u32,
+    height: u32,
+    settings: FitSettings,
+    identity: Option<&[[f32; 3]]>,
+) -> Option<ClipFit> {
     let seen: Vec<&[[f32; 3]]> = frames.iter().flatten().copied().collect();
-    let estimate = identity::estimate_neutral(&seen, &CanonicalMesh::bundled())?;
-    let mut neutral = estimate.neutral;
+    if seen.is_empty() {
+        return None;
+    }
+    let mut neutral = match identity {
+        Some(n) => n.to_vec(),
+        None => identity::estimate_neutral(&seen, &CanonicalMesh::bundled())?.neutral,
+    };
     let keys = keyframes(frames);
     // The generic rig is built once; each identity round only transfers its deltas.
     let generic = Rig::canonical(template);
@@ -128,7 +151,12 @@ pub fn fit_clip(
         settings,
     );
     let camera = Camera::centred(focal, width, height);
-    for _ in 0..IDENTITY_ROUNDS {
+    let rounds = if identity.is_some() {
+        0
+    } else {
+        IDENTITY_ROUNDS
+    };
+    for _ in 0..rounds {
         let rig = subject_rig(&neutral);
         let model = FitModel::new(&rig, settings);
         let states: Vec<(usize, FrameState)> = keys

@@ -15,7 +15,7 @@ use crate::fit::{Camera, FrameFit};
 use crate::track::{MeshModel, TrackerSettings};
 
 pub use fingerprint::Fingerprint;
-pub use track::{TrackReport, track_project};
+pub use track::{TrackReport, track_project, track_project_with_identity};
 
 /// The schema version this build writes and the newest it reads.
 pub const SCHEMA: u32 = 1;
@@ -55,6 +55,9 @@ pub enum ProjectError {
     /// Tracking failed or was cancelled.
     #[error(transparent)]
     Track(#[from] crate::track::TrackError),
+    /// The project named to lend its identity cannot.
+    #[error("{0}")]
+    Identity(String),
 }
 
 /// The source video: where it is and what it was when the project was made.
@@ -128,6 +131,10 @@ pub struct Performance {
     pub camera: Camera,
     /// The subject's neutral face: 468 vertices, cm, in the canonical mesh's frame.
     pub identity: Vec<[f32; 3]>,
+    /// The project the identity was taken from (`moodshift track --identity-from`), as given;
+    /// none when it was estimated from this clip.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub identity_from: Option<PathBuf>,
     /// Mean landmark reprojection error over tracked frames, pixels.
     pub mean_error_px: f64,
     /// The same as a fraction of the interocular distance.

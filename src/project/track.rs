@@ -8,7 +8,7 @@ use std::time::Instant;
 use super::landmarks::{self, sidecar_path};
 use super::{Performance, Project, ProjectError};
 use crate::face::Template;
-use crate::fit::{FitSettings, fit_clip};
+use crate::fit::{FitSettings, fit_clip_with_identity};
 use crate::track::{FaceLandmarks, Resume, track_frames};
 
 /// What a `track` run did.
@@ -34,7 +34,33 @@ pub fn track_project(
     progress: &dyn Fn(usize, usize),
     cancel: &AtomicBool,
 ) -> Result<TrackReport, ProjectError> {
+    track_project_with_identity(project_path, None, progress, cancel)
+}
+
+/// [`track_project`] with the subject's identity (neutral face) taken from another tracked
+/// project of the same person — ideally a neutral shot — instead of estimated from this clip, so
+/// that an expression held through the whole clip shows in its weights rather than being
+/// absorbed into the face.
+pub fn track_project_with_identity(
+    project_path: &Path,
+    identity_from: Option<&Path>,
+    progress: &dyn Fn(usize, usize),
+    cancel: &AtomicBool,
+) -> Result<TrackReport, ProjectError> {
     let mut project = Project::load(project_path)?;
+    let lent = match identity_from {
+        Some(other) => {
+            let performance = Project::load(other)?.performance.ok_or_else(|| {
+                ProjectError::Identity(format!(
+                    "{}: not tracked, so it has no identity to lend (run `moodshift track` on \
+                     it first)",
+                    other.display()
+                ))
+            })?;
+            Some((other.to_path_buf(), performance.identity))
+        }
+        None => None,
+    };
     let video = project.verify_source(project_path)?;
     let total = project.video.frames;
     let settings = project.tracking.settings();
@@ -93,7 +119,14 @@ pub fn track_project(
     let start = Instant::now();
     let views: Vec<Option<&[[f32; 3]]>> = crate::track::point_sets(&frames);
     let (w, h) = (project.video.width, project.video.height);
-    let fit = fit_clip(&Template::bundled(), &views, w, h, FitSettings::default());
+    let fit = fit_clip_with_identity(
+        &Template::bundled(),
+        &views,
+        w,
+        h,
+        FitSettings::default(),
+        lent.as_ref().map(|(_, n)| &n[..]),
+    );
     let fit_ms_per_frame = start.elapsed().as_secs_f64() * 1000.0 / total.max(1) as f64;
     let mean_error = fit.as_ref().and_then(|f| f.mean_error());
     // A new fit invalidates an earlier appearance estimate (it was made on the old mesh).
@@ -103,6 +136,7 @@ pub fn track_project(
         Performance {
             camera: fit.camera,
             identity: fit.neutral,
+            identity_from: lent.as_ref().map(|(p, _)| p.clone()),
             mean_error_px: px,
             mean_error_iod: iod,
             frames: fit.frames,
