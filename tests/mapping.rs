@@ -354,3 +354,52 @@ fn personal_model_from_mead_clips_beside_the_prototype_model() {
         assert!(rise(proto, &others, side) > 0.2, "{side}");
     }
 }
+
+#[test]
+fn dataset_videos_of_one_actor_share_the_neutral_clips_identity() {
+    // The bundled talking sample under MEAD names: one actor, a neutral and a happy "clip".
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    std::fs::create_dir(&data).unwrap();
+    for name in [
+        "M001_front_happy_level3_001.mp4",
+        "M001_front_neutral_level1_001.mp4",
+    ] {
+        std::fs::copy(moodshift::samples::carphone(), data.join(name)).unwrap();
+    }
+    let inputs = training::resolve(
+        std::slice::from_ref(&data),
+        Expression::Neutral,
+        Expression::Happy,
+    )
+    .unwrap();
+    assert_eq!(inputs.len(), 2);
+    let projects = dir.path().join("projects");
+    let never = AtomicBool::new(false);
+    let paths = training::prepare(&inputs, &projects, &|_, _, _, _| {}, &never).unwrap();
+    let load = |needle: &str| {
+        let path = paths
+            .iter()
+            .find(|p| p.to_string_lossy().contains(needle))
+            .unwrap();
+        (
+            path.clone(),
+            moodshift::project::Project::load(path)
+                .unwrap()
+                .performance
+                .unwrap(),
+        )
+    };
+    let (neutral_path, neutral) = load("neutral");
+    let (_, happy) = load("happy");
+    assert!(
+        neutral.identity_from.is_none(),
+        "the neutral clip estimates its own face"
+    );
+    assert_eq!(happy.identity_from.as_deref(), Some(neutral_path.as_path()));
+    assert_eq!(happy.identity, neutral.identity);
+    // A second run reuses both fits as they are.
+    let before = std::fs::read_to_string(&paths[0]).unwrap();
+    training::prepare(&inputs, &projects, &|_, _, _, _| {}, &never).unwrap();
+    assert_eq!(std::fs::read_to_string(&paths[0]).unwrap(), before);
+}

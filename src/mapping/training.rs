@@ -11,7 +11,7 @@ use super::dataset::{self, ClipLabel};
 use super::expression::Expression;
 use super::model::{DataSummary, TrainData};
 use super::prototypes;
-use crate::project::{Project, track_project};
+use crate::project::{Project, track_project_with_identity};
 use crate::track::TrackerSettings;
 
 /// One training input after resolving the command line.
@@ -94,17 +94,28 @@ fn project_name(rel: &Path) -> String {
     format!("{}.ron", joined.join("_"))
 }
 
-/// The project files of the inputs, tracked: videos get a project in `projects_dir` (reused when
-/// it already exists for the same video, continued when its tracking was interrupted); projects
-/// not yet tracked are tracked. `progress` gets (input index, inputs, frames done, frames).
+/// The project files of the inputs (in their order), tracked: videos get a project in
+/// `projects_dir` (reused when it already exists for the same video, continued when its tracking
+/// was interrupted); projects not yet tracked are tracked. Videos of one actor share one
+/// identity: the actor's first neutral video is tracked first and lends its neutral face to the
+/// actor's other videos (`track --identity-from`), so that an expression an actor holds through
+/// a whole clip is measured in its weights instead of being absorbed into the face; a video
+/// already fitted with another identity is refitted from its landmarks. `progress` gets (input
+/// index, inputs, frames done, frames).
 pub fn prepare(
     inputs: &[Input],
     projects_dir: &Path,
     progress: &dyn Fn(usize, usize, usize, usize),
     cancel: &AtomicBool,
 ) -> anyhow::Result<Vec<PathBuf>> {
-    let mut projects = Vec::new();
-    for (i, input) in inputs.iter().enumerate() {
+    let is_neutral = |input: &Input| matches!(input, Input::Video { label, .. } if label.expression == Expression::Neutral);
+    // Neutral videos first (a stable sort keeps the rest in order).
+    let mut order: Vec<usize> = (0..inputs.len()).collect();
+    order.sort_by_key(|&i| !is_neutral(&inputs[i]));
+    let mut lenders: std::collections::HashMap<String, PathBuf> = Default::default();
+    let mut projects: Vec<Option<PathBuf>> = vec![None; inputs.len()];
+    for i in order {
+        let input = &inputs[i];
         let path = match input {
             Input::Project(p) => p.clone(),
             Input::Video { path, name, .. } => {
@@ -120,17 +131,35 @@ pub fn prepare(
                 project
             }
         };
+        let lender = match input {
+            Input::Video { label, .. } if label.expression != Expression::Neutral => {
+                lenders.get(&label.actor).cloned()
+            }
+            _ => None,
+        };
         let loaded = Project::load(&path)?;
-        if loaded.performance.is_none() {
-            track_project(
+        let fitted_as_wanted = loaded
+            .performance
+            .as_ref()
+            .is_some_and(|p| lender.is_none() || p.identity_from == lender);
+        if !fitted_as_wanted {
+            track_project_with_identity(
                 &path,
+                lender.as_deref(),
                 &|done, total| progress(i, inputs.len(), done, total),
                 cancel,
             )?;
         }
-        projects.push(path);
+        if let Input::Video { label, .. } = input
+            && is_neutral(input)
+            && !lenders.contains_key(&label.actor)
+            && Project::load(&path)?.performance.is_some()
+        {
+            lenders.insert(label.actor.clone(), path.clone());
+        }
+        projects[i] = Some(path);
     }
-    Ok(projects)
+    Ok(projects.into_iter().flatten().collect())
 }
 
 /// Training frames of both domains from tracked projects (and of any other expression their
