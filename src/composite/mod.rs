@@ -12,15 +12,14 @@
 pub mod pyramid;
 
 use image::RgbImage;
-use nalgebra::Vector3;
 
 use crate::appearance::texture::TextureMap;
 use crate::face::Template;
 use crate::face::rig::Rig;
-use crate::face::topology::{INNER_LIP_LOWER, INNER_LIP_UPPER, NOSE_TIP};
+use crate::face::topology::{INNER_LIP_LOWER, INNER_LIP_UPPER};
 use crate::fit::{Camera, Pose};
 use crate::media::color::Rect;
-use crate::render::{Lighting, Passes, ScreenMesh, rasterize, vertex_normals};
+use crate::render::{Lighting, Passes, ScreenMesh, pose_mesh, rasterize};
 use pyramid::{Plane, blend};
 
 /// Where the re-rendered face's colours come from.
@@ -56,40 +55,6 @@ pub struct FaceCompositor {
     camera: Camera,
     lighting: Lighting,
     appearance: FaceAppearance,
-}
-
-/// The mesh under a pose: camera-frame positions, image positions, depths and outward normals.
-struct Posed {
-    xy: Vec<[f32; 2]>,
-    depth: Vec<f32>,
-    normals: Vec<[f32; 3]>,
-}
-
-fn posed(template: &Template, shape: &[[f32; 3]], pose: &Pose, camera: &Camera) -> Posed {
-    let (r, t) = (pose.rotation(), pose.translation());
-    let cam: Vec<Vector3<f64>> = shape[..468]
-        .iter()
-        .map(|p| r * Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) + t)
-        .collect();
-    let normals = vertex_normals(&cam, &template.triangles);
-    let flip = normals[NOSE_TIP].dot(&-cam[NOSE_TIP]) < 0.0;
-    Posed {
-        xy: cam
-            .iter()
-            .map(|p| {
-                let q = camera.project(p);
-                [q.x as f32, q.y as f32]
-            })
-            .collect(),
-        depth: cam.iter().map(|p| (-p.z) as f32).collect(),
-        normals: normals
-            .iter()
-            .map(|n| {
-                let n = if flip { -n } else { *n };
-                [n.x as f32, n.y as f32, n.z as f32]
-            })
-            .collect(),
-    }
 }
 
 /// Bilinear sample of `image` at pixel-centre coordinates (x, y), edges clamped.
@@ -179,7 +144,7 @@ impl FaceCompositor {
 
     /// The image positions of the 468 mesh vertices with `weights` under `pose` (z: depth).
     pub fn project(&self, pose: &Pose, weights: &[f32]) -> Vec<[f32; 3]> {
-        let p = posed(&self.template, &self.rig.shape(weights), pose, &self.camera);
+        let p = pose_mesh(&self.template, &self.rig.shape(weights), pose, &self.camera);
         p.xy.iter()
             .zip(&p.depth)
             .map(|(q, &d)| [q[0], q[1], d])
@@ -197,8 +162,8 @@ impl FaceCompositor {
         target: &[f32],
     ) -> Option<Composite> {
         let (fw, fh) = frame.dimensions();
-        let src = posed(&self.template, &self.rig.shape(source), pose, &self.camera);
-        let dst = posed(&self.template, &self.rig.shape(target), pose, &self.camera);
+        let src = pose_mesh(&self.template, &self.rig.shape(source), pose, &self.camera);
+        let dst = pose_mesh(&self.template, &self.rig.shape(target), pose, &self.camera);
         let uvs: &[[f32; 2]] = match &self.appearance {
             FaceAppearance::Warp => &src.xy,
             FaceAppearance::Albedo(_) => &self.template.mesh.uvs,

@@ -29,17 +29,24 @@ pub fn vertex_normals(positions: &[Vector3<f64>], triangles: &[[u32; 3]]) -> Vec
         .collect()
 }
 
-/// Renders the face mesh `shape` (at least 468 points, cm, model frame) under `pose` and
-/// `camera` into a `width` × `height` image's passes. Normals are in the camera frame, z toward
-/// the viewer; UVs are the canonical mesh's.
-pub fn render_face(
+/// A face mesh under a pose and camera: each of the 468 vertices' image position (pixels),
+/// camera depth and outward unit normal in the camera frame.
+pub struct PosedMesh {
+    /// Image positions, pixels (x right, y down).
+    pub xy: Vec<[f32; 2]>,
+    /// Distances along the view axis.
+    pub depth: Vec<f32>,
+    /// Unit normals, camera frame, z toward the viewer, pointing out of the face.
+    pub normals: Vec<[f32; 3]>,
+}
+
+/// Poses and projects the mesh `shape` (at least 468 points, cm, model frame).
+pub fn pose_mesh(
     template: &Template,
     shape: &[[f32; 3]],
     pose: &Pose,
     camera: &Camera,
-    width: u32,
-    height: u32,
-) -> Passes {
+) -> PosedMesh {
     let r = pose.rotation();
     let t = pose.translation();
     let cam: Vec<Vector3<f64>> = shape[..468]
@@ -51,25 +58,41 @@ pub fn render_face(
     // it at the nose tip, which always faces the camera more than away from it.
     let nose = crate::face::topology::NOSE_TIP;
     let flip = normals[nose].dot(&-cam[nose]) < 0.0;
-    let xy: Vec<[f32; 2]> = cam
-        .iter()
-        .map(|p| {
-            let q = camera.project(p);
-            [q.x as f32, q.y as f32]
-        })
-        .collect();
-    let depth: Vec<f32> = cam.iter().map(|p| (-p.z) as f32).collect();
-    let normals: Vec<[f32; 3]> = normals
-        .iter()
-        .map(|n| {
-            let n = if flip { -n } else { *n };
-            [n.x as f32, n.y as f32, n.z as f32]
-        })
-        .collect();
+    PosedMesh {
+        xy: cam
+            .iter()
+            .map(|p| {
+                let q = camera.project(p);
+                [q.x as f32, q.y as f32]
+            })
+            .collect(),
+        depth: cam.iter().map(|p| (-p.z) as f32).collect(),
+        normals: normals
+            .iter()
+            .map(|n| {
+                let n = if flip { -n } else { *n };
+                [n.x as f32, n.y as f32, n.z as f32]
+            })
+            .collect(),
+    }
+}
+
+/// Renders the face mesh `shape` (at least 468 points, cm, model frame) under `pose` and
+/// `camera` into a `width` × `height` image's passes. Normals are in the camera frame, z toward
+/// the viewer; UVs are the canonical mesh's.
+pub fn render_face(
+    template: &Template,
+    shape: &[[f32; 3]],
+    pose: &Pose,
+    camera: &Camera,
+    width: u32,
+    height: u32,
+) -> Passes {
+    let posed = pose_mesh(template, shape, pose, camera);
     let mesh = ScreenMesh {
-        xy: &xy,
-        depth: &depth,
-        normals: &normals,
+        xy: &posed.xy,
+        depth: &posed.depth,
+        normals: &posed.normals,
         uvs: &template.mesh.uvs,
         triangles: &template.triangles,
     };

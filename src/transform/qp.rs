@@ -12,13 +12,17 @@ use clarabel::solver::{
     SupportedConeT::{NonnegativeConeT, ZeroConeT},
 };
 
-/// Eq. 6 for one subject: the key-vertex rows B̄ (3 per key vertex, one column per weight) and α.
+/// Eq. 6 for one subject: the key-vertex rows B̄ (3 per key vertex, one column per weight) and α,
+/// with the solver's constant matrices built once (only q and b change from frame to frame).
 #[derive(Clone, Debug)]
 pub struct LipQp {
     /// B̄, row-major: `rows × weights`.
     rows: Vec<Vec<f64>>,
     weights: usize,
     alpha: f64,
+    /// The quadratic term P and constraint matrix A of the lifted form.
+    p: CscMatrix<f64>,
+    a: CscMatrix<f64>,
 }
 
 /// Clarabel did not reach a solution.
@@ -29,63 +33,22 @@ pub struct QpError(pub String);
 impl LipQp {
     /// The problem for key-vertex rows `rows` (each `weights` long) and lip weight `alpha`.
     pub fn new(rows: Vec<Vec<f64>>, alpha: f64) -> Self {
-        let weights = rows.first().map_or(0, Vec::len);
-        LipQp {
-            rows,
-            weights,
-            alpha,
-        }
-    }
-
-    /// Number of weights (variables).
-    pub fn weights(&self) -> usize {
-        self.weights
-    }
-
-    /// The objective `‖v − a‖² + α ‖B̄ (v − source)‖²` at `v`.
-    pub fn objective(&self, v: &[f64], a: &[f64], source: &[f64]) -> f64 {
-        let fit: f64 = v.iter().zip(a).map(|(x, y)| (x - y) * (x - y)).sum();
-        let lip: f64 = self
-            .rows
-            .iter()
-            .map(|row| {
-                let r: f64 = row
-                    .iter()
-                    .zip(v.iter().zip(source))
-                    .map(|(b, (x, s))| b * (x - s))
-                    .sum();
-                r * r
-            })
-            .sum();
-        fit + self.alpha * lip
-    }
-
-    /// Solves for the weights closest to `a` (the window's weighted mean of mapped weights) whose
-    /// key vertices stay near those of `source` (the tracked weights), all in [0, 1].
-    pub fn solve(&self, a: &[f64], source: &[f64]) -> Result<Vec<f64>, QpError> {
-        let n = self.weights;
-        let m = self.rows.len();
-        assert_eq!(a.len(), n, "target length");
-        assert_eq!(source.len(), n, "source length");
-        if m == 0 || self.alpha == 0.0 {
-            return Ok(a.iter().map(|x| x.clamp(0.0, 1.0)).collect());
-        }
-        // Objective ½ zᵀPz + qᵀz over z = [v; r]: P = diag(2, …, 2, 2α, …, 2α), q = [−2a; 0].
+        let n = rows.first().map_or(0, Vec::len);
+        let m = rows.len();
+        // Objective ½ zᵀPz + qᵀz over z = [v; r]: P = diag(2, …, 2, 2α, …, 2α).
         let p = CscMatrix::new(
             n + m,
             n + m,
             (0..=n + m).collect(),
             (0..n + m).collect(),
             (0..n + m)
-                .map(|i| if i < n { 2.0 } else { 2.0 * self.alpha })
+                .map(|i| if i < n { 2.0 } else { 2.0 * alpha })
                 .collect(),
         );
-        let mut q: Vec<f64> = a.iter().map(|x| -2.0 * x).collect();
-        q.resize(n + m, 0.0);
         // Rows: m equalities B̄v − r = B̄·source (zero cone), then v ≤ 1 and −v ≤ 0 (nonnegative).
         let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
         for j in 0..n {
-            for (i, row) in self.rows.iter().enumerate() {
+            for (i, row) in rows.iter().enumerate() {
                 if row[j] != 0.0 {
                     rowval.push(i);
                     nzval.push(row[j]);
@@ -102,7 +65,29 @@ impl LipQp {
             nzval.push(-1.0);
             colptr.push(rowval.len());
         }
-        let a_matrix = CscMatrix::new(m + 2 * n, n + m, colptr, rowval, nzval);
+        let a = CscMatrix::new(m + 2 * n, n + m, colptr, rowval, nzval);
+        LipQp {
+            rows,
+            weights: n,
+            alpha,
+            p,
+            a,
+        }
+    }
+
+    /// Solves for the weights closest to `a` (the window's weighted mean of mapped weights) whose
+    /// key vertices stay near those of `source` (the tracked weights), all in [0, 1].
+    pub fn solve(&self, a: &[f64], source: &[f64]) -> Result<Vec<f64>, QpError> {
+        let n = self.weights;
+        let m = self.rows.len();
+        assert_eq!(a.len(), n, "target length");
+        assert_eq!(source.len(), n, "source length");
+        if m == 0 || self.alpha == 0.0 {
+            return Ok(a.iter().map(|x| x.clamp(0.0, 1.0)).collect());
+        }
+        // q = [−2a; 0].
+        let mut q: Vec<f64> = a.iter().map(|x| -2.0 * x).collect();
+        q.resize(n + m, 0.0);
         let mut b: Vec<f64> = self
             .rows
             .iter()
@@ -111,7 +96,7 @@ impl LipQp {
         b.extend(std::iter::repeat_n(1.0, n));
         b.extend(std::iter::repeat_n(0.0, n));
         let cones = [ZeroConeT(m), NonnegativeConeT(2 * n)];
-        let mut solver = DefaultSolver::new(&p, &q, &a_matrix, &b, &cones, settings())
+        let mut solver = DefaultSolver::new(&self.p, &q, &self.a, &b, &cones, settings())
             .map_err(|e| QpError(format!("{e:?}")))?;
         solver.solve();
         match solver.solution.status {

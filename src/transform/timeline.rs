@@ -80,8 +80,8 @@ fn smoothstep(x: f64) -> f64 {
 
 /// How much of the segment's change frame `frame` gets, in [0, 1]: the intensity times a
 /// smoothstep ramp over the first `ease_in` and the last `ease_out` frames (0 outside the
-/// segment). The ramps never reach 0 or 1 on a segment frame's own step, so an eased segment
-/// starts and ends without a jump.
+/// segment). An eased ramp is never 0 on a segment frame and rises in ease + 1 small steps, so
+/// an eased segment starts and ends without a jump.
 pub fn envelope(segment: &Segment, frame: usize) -> f64 {
     if frame < segment.start || frame >= segment.end {
         return 0.0;
