@@ -904,20 +904,10 @@ pub(crate) fn run_curves(
                 segment.intensity
             );
         }
-        let perf = loaded
-            .performance
-            .as_mut()
-            .expect("transformed projects are tracked");
-        for (frame, weights) in perf.frames.iter_mut().zip(curves.frames) {
-            frame.weights = weights;
-        }
+        loaded =
+            moodshift::export::curves::with_transformed_weights(&loaded).expect("just ensured");
     }
-    let text = moodshift::export::curves::render(&loaded, format).map_err(anyhow::Error::msg)?;
-    let out = moodshift::media::OutputFile::create(output, &[project], overwrite)?;
-    std::fs::write(out.temp_path(), text)
-        .with_context(|| format!("writing {}", output.display()))?;
-    out.commit()?;
-    let frames = loaded.performance.map_or(0, |p| p.frames.len());
+    let frames = moodshift::export::curves::save(&loaded, format, output, &[project], overwrite)?;
     println!("{}: {frames} frames of curves", output.display());
     Ok(())
 }
@@ -932,21 +922,24 @@ pub(crate) fn run_render(
 ) -> anyhow::Result<()> {
     use moodshift::appearance::clip::{ProjectRenderer, save_appearance, side_by_side};
     let out = moodshift::media::OutputFile::create(output, &[project], overwrite)?;
-    let exr_out = passes
-        .map(|p| moodshift::media::OutputFile::create(p, &[project], overwrite))
-        .transpose()?;
+    if let Some(p) = passes {
+        // Refuse a bad passes path before spending time on the render.
+        moodshift::media::OutputFile::create(p, &[project], overwrite)?;
+    }
     let mut renderer = ProjectRenderer::open(project, settings)?;
     let r = renderer.render(frame)?;
     side_by_side(&r)
         .save_with_format(out.temp_path(), image::ImageFormat::Png)
         .with_context(|| format!("writing {}", output.display()))?;
     out.commit()?;
-    if let Some(exr_out) = exr_out {
-        let a = &renderer.appearance;
-        let colour = moodshift::appearance::frames::shade_passes(&r.passes, &a.lighting, &a.albedo);
-        moodshift::render::exr_passes::write_passes(exr_out.temp_path(), &r.passes, &colour)
-            .map_err(anyhow::Error::msg)?;
-        let path = exr_out.commit()?;
+    if let Some(exr_out) = passes {
+        let path = moodshift::appearance::clip::write_frame_passes(
+            &mut renderer,
+            frame,
+            exr_out,
+            &[project],
+            overwrite,
+        )?;
         println!("{}: colour, depth, normal and uv layers", path.display());
     }
     save_appearance(project, &renderer)?;

@@ -21,3 +21,8 @@ pub fn astronaut() -> PathBuf {
 pub fn carphone() -> PathBuf {
     dir().join("carphone_pristine.mp4")
 }
+
+/// The example project of the carphone sequence, tracked (`projects/carphone.ron`).
+pub fn carphone_project() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("projects/carphone.ron")
+}

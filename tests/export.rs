@@ -153,3 +153,54 @@ fn pixels_outside_the_blend_region_and_frames_outside_segments_or_without_a_face
         assert!((c.rect.x1 - c.rect.x0) * (c.rect.y1 - c.rect.y0) < (w * h) as usize / 2);
     }
 }
+
+/// The tracked carphone example project, saved into `dir` with its video path made absolute.
+fn carphone_copy(dir: &Path) -> (PathBuf, Project) {
+    let original = moodshift::samples::carphone_project();
+    let mut p = Project::load(&original).unwrap();
+    p.source.path = p.source_path(&original).canonicalize().unwrap();
+    let path = dir.join("carphone.ron");
+    p.save(&path).unwrap();
+    (path, p)
+}
+
+#[test]
+fn preview_of_a_frame_is_the_exported_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let (path, mut project) = carphone_copy(dir.path());
+    project
+        .segments
+        .push(Segment::new(10, 50, "happy").from_source("neutral"));
+    let mut auto = Segment::new(70, 110, "sad");
+    auto.ease_in = 6;
+    auto.intensity = 0.7;
+    project.segments.push(auto);
+    let models = ModelSet::bundled();
+    let mut preview =
+        moodshift::export::preview::Preview::open(&project, &path, AppearanceKind::Warp).unwrap();
+    // The export's view of the same timeline, computed for the whole clip.
+    let mut exported = project.clone();
+    moodshift::transform::ensure_transformed(&mut exported, models).unwrap();
+    let curves = exported.transformed.clone().unwrap();
+    let renderer = ProjectRenderer::new(&exported, &path, &AppearanceSettings::default()).unwrap();
+    let edit = ExpressionEdit::new(&exported, &renderer, AppearanceKind::Warp).unwrap();
+    let mut reader = FrameReader::open(&moodshift::samples::carphone()).unwrap();
+    // Out of order, as a user scrubs: segment borders, eases, outside segments.
+    for n in [75, 10, 49, 50, 0, 119, 30, 70, 76, 109, 110] {
+        let frame = preview.frame(&project, models, n).unwrap();
+        let weights = frame.weights.clone().unwrap();
+        assert_eq!(weights, curves.frames[n], "frame {n}: weights");
+        let mut expected = reader.frame(n).unwrap().image;
+        assert_eq!(frame.source, expected, "frame {n}: decoded picture");
+        let changed = edit.compose(n, &mut expected).is_some();
+        assert_eq!(frame.edited, changed, "frame {n}: edited");
+        assert_eq!(frame.edited, project.segments.iter().any(|s| s.contains(n)));
+        assert!(frame.result == expected, "frame {n}: composite differs");
+        assert!(frame.target_mesh.is_some() && frame.tracked_mesh.is_some());
+    }
+    // The preview follows an edit of the timeline without reopening.
+    project.segments[0].intensity = 0.0;
+    let frame = preview.frame(&project, models, 30).unwrap();
+    assert!(!frame.edited);
+    assert!(frame.result == frame.source);
+}

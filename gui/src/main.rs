@@ -1,47 +1,130 @@
-//! `moodshift-gui`: the desktop editor. For now it opens a video and shows a chosen frame.
-
-mod viewer;
+//! `moodshift-gui`: the desktop editor.
 
 use std::path::PathBuf;
 
 use clap::Parser;
 use eframe::egui;
+use moodshift_gui::Editor;
+use moodshift_gui::viewer::ViewMode;
 
 #[derive(Parser)]
 #[command(name = "moodshift-gui", version, about = "moodshift desktop editor")]
 struct Args {
-    /// Video to open.
-    video: Option<PathBuf>,
+    /// A project file (.ron) or a video (a new project is made beside it).
+    path: Option<PathBuf>,
     /// Frame to show first (from 0).
     #[arg(long, default_value_t = 0)]
     frame: usize,
+    /// Viewer mode to start in.
+    #[arg(long, value_parser = ["original", "result", "split"], default_value = "split")]
+    view: String,
+    /// Draw the output mesh over the frame.
+    #[arg(long)]
+    mesh: bool,
+    /// Draw the tracked landmarks over the frame.
+    #[arg(long)]
+    landmarks: bool,
+    /// Select this segment (from 1) at start.
+    #[arg(long)]
+    select: Option<usize>,
+    /// Curves to show (ARKit names, comma-separated).
+    #[arg(long, value_delimiter = ',')]
+    curves: Vec<String>,
+    /// Window size, WIDTHxHEIGHT.
+    #[arg(long, default_value = "1280x800")]
+    size: String,
+    /// Once everything is on screen, save a screenshot of the window here and quit.
+    #[arg(long)]
+    screenshot: Option<PathBuf>,
 }
 
 struct App {
-    viewer: viewer::Viewer,
+    editor: Editor,
+    screenshot: Option<PathBuf>,
+    /// Frames drawn since the editor went idle (a screenshot waits for a few).
+    settled: usize,
+    requested: bool,
+    shot: std::sync::Arc<std::sync::Mutex<Option<Result<(), String>>>>,
 }
 
 impl eframe::App for App {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
-        self.viewer.ui(ui);
+        self.editor.ui(ui);
+        let Some(path) = self.screenshot.clone() else {
+            return;
+        };
+        let ctx = ui.ctx().clone();
+        if let Some(done) = self.shot.lock().expect("screenshot lock").take() {
+            if let Err(e) = done {
+                eprintln!("error: {e}");
+            }
+            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+            return;
+        }
+        self.settled = if self.editor.is_busy() {
+            0
+        } else {
+            self.settled + 1
+        };
+        if self.settled > 10 && !self.requested {
+            self.requested = true;
+            let shot = self.shot.clone();
+            let repaint = ctx.clone();
+            ctx.request_screenshot(move |image| {
+                let [w, h] = image.size;
+                let rgba: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
+                let result = image::RgbaImage::from_raw(w as u32, h as u32, rgba)
+                    .ok_or_else(|| "bad screenshot buffer".to_string())
+                    .and_then(|img| {
+                        img.save(&path)
+                            .map_err(|e| format!("{}: {e}", path.display()))
+                    });
+                if result.is_ok() {
+                    println!("{}: {w}×{h} screenshot", path.display());
+                }
+                *shot.lock().expect("screenshot lock") = Some(result);
+                repaint.request_repaint();
+            });
+        }
+        ctx.request_repaint();
     }
 }
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
+    let (w, h) = args
+        .size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.parse::<f32>().ok()?, h.parse::<f32>().ok()?)))
+        .unwrap_or((1280.0, 800.0));
+    let mut editor = Editor::new(args.path, moodshift_gui::recent::config_dir());
+    editor.playhead = args.frame;
+    editor.selected = args.select.and_then(|s| s.checked_sub(1));
+    editor.viewer.mode = match args.view.as_str() {
+        "original" => ViewMode::Original,
+        "result" => ViewMode::Result,
+        _ => ViewMode::Split,
+    };
+    editor.viewer.show_mesh = args.mesh;
+    editor.viewer.show_landmarks = args.landmarks;
+    if !args.curves.is_empty() {
+        editor.set_curves(&args.curves);
+    }
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("moodshift")
-            .with_inner_size([960.0, 720.0]),
+            .with_inner_size([w, h]),
         renderer: eframe::Renderer::Glow,
         ..Default::default()
     };
-    let viewer = viewer::Viewer::new(args.video, args.frame);
-    match eframe::run_native(
-        "moodshift",
-        options,
-        Box::new(|_cc| Ok(Box::new(App { viewer }))),
-    ) {
+    let app = App {
+        editor,
+        screenshot: args.screenshot,
+        settled: 0,
+        requested: false,
+        shot: Default::default(),
+    };
+    match eframe::run_native("moodshift", options, Box::new(|_cc| Ok(Box::new(app)))) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: cannot open a window: {e}");

@@ -1,164 +1,193 @@
-//! The frame viewer: shows one chosen frame of a video, with a frame slider and arrow-key steps.
-
-use std::path::{Path, PathBuf};
+//! The viewer: the frame on screen as the original, the result, or a split-screen wipe between
+//! them, with the tracked landmarks and the output mesh drawn over it on request.
 
 use eframe::egui;
-use moodshift::media::{FrameReader, VideoFrame};
+use moodshift::track::overlay::connections;
 
-/// The viewer's state: the open video (if any), the shown frame and the last error.
+use crate::worker::Shown;
+
+/// What the viewer shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ViewMode {
+    /// The decoded frame.
+    Original,
+    /// The frame with the timeline applied.
+    Result,
+    /// Original left of the wipe line, result right of it.
+    Split,
+}
+
+/// The viewer's state: the textures of the frame on screen and the display options.
 pub struct Viewer {
-    reader: Option<FrameReader>,
-    path_text: String,
-    frame_index: usize,
-    shown: Option<(usize, egui::TextureHandle)>,
-    message: Option<String>,
+    /// What to show.
+    pub mode: ViewMode,
+    /// Where the wipe line sits, 0 (left edge) … 1 (right edge).
+    pub wipe: f32,
+    /// Draw the output mesh.
+    pub show_mesh: bool,
+    /// Draw the tracked landmarks' contours.
+    pub show_landmarks: bool,
+    frame: Option<FrameTextures>,
+}
+
+struct FrameTextures {
+    index: usize,
+    source: egui::TextureHandle,
+    result: Option<egui::TextureHandle>,
+    edited: bool,
+    size: egui::Vec2,
+    tracked_mesh: Option<Vec<[f32; 3]>>,
+    target_mesh: Option<Vec<[f32; 3]>>,
+}
+
+impl Default for Viewer {
+    fn default() -> Self {
+        Viewer {
+            mode: ViewMode::Split,
+            wipe: 0.5,
+            show_mesh: false,
+            show_landmarks: false,
+            frame: None,
+        }
+    }
 }
 
 impl Viewer {
-    /// A viewer with `video` open at `frame` (or an empty one when `video` is `None`).
-    pub fn new(video: Option<PathBuf>, frame: usize) -> Self {
-        let mut viewer = Viewer {
-            reader: None,
-            path_text: String::new(),
-            frame_index: frame,
-            shown: None,
-            message: None,
-        };
-        if let Some(path) = video {
-            viewer.path_text = path.display().to_string();
-            viewer.open(&path);
-            viewer.frame_index = frame;
-        }
-        viewer
+    /// Puts a frame from the worker on screen.
+    pub fn set_frame(&mut self, ctx: &egui::Context, shown: Shown) {
+        let options = egui::TextureOptions::LINEAR;
+        let size = egui::vec2(shown.source.size[0] as f32, shown.source.size[1] as f32);
+        self.frame = Some(FrameTextures {
+            index: shown.index,
+            source: ctx.load_texture("viewer-source", shown.source, options),
+            result: shown
+                .result
+                .map(|r| ctx.load_texture("viewer-result", r, options)),
+            edited: shown.edited,
+            size,
+            tracked_mesh: shown.tracked_mesh,
+            target_mesh: shown.target_mesh,
+        });
     }
 
-    /// Opens a video, replacing the current one; a failure is shown in the window.
-    pub fn open(&mut self, path: &Path) {
-        match FrameReader::open(path) {
-            Ok(reader) => {
-                self.reader = Some(reader);
-                self.frame_index = 0;
-                self.shown = None;
-                self.message = None;
-            }
-            Err(e) => self.message = Some(e.to_string()),
-        }
+    /// The index of the frame on screen.
+    pub fn shown_index(&self) -> Option<usize> {
+        self.frame.as_ref().map(|f| f.index)
     }
 
-    /// Frames in the open video (0 when none is open).
-    pub fn frame_count(&self) -> usize {
-        self.reader.as_ref().map_or(0, |r| r.info().frame_count())
+    /// Whether the frame on screen is changed by the timeline.
+    pub fn shown_edited(&self) -> bool {
+        self.frame.as_ref().is_some_and(|f| f.edited)
     }
 
-    /// Decodes the chosen frame when it is not the one on screen.
-    fn refresh(&mut self, ctx: &egui::Context) {
-        let Some(reader) = self.reader.as_mut() else {
-            return;
-        };
-        let count = reader.info().frame_count();
-        self.frame_index = self.frame_index.min(count.saturating_sub(1));
-        if self
-            .shown
-            .as_ref()
-            .is_some_and(|(i, _)| *i == self.frame_index)
-        {
-            return;
-        }
-        match reader.frame(self.frame_index) {
-            Ok(frame) => {
-                let texture = ctx.load_texture("frame", to_color_image(&frame), Default::default());
-                self.shown = Some((self.frame_index, texture));
-                self.message = None;
-            }
-            Err(e) => self.message = Some(e.to_string()),
-        }
+    /// Drops the frame on screen (another project opened).
+    pub fn clear(&mut self) {
+        self.frame = None;
     }
 
-    /// Draws the whole window.
+    /// The mode and overlay switches, for the toolbar.
+    pub fn controls(&mut self, ui: &mut egui::Ui) {
+        ui.selectable_value(&mut self.mode, ViewMode::Original, "Original");
+        ui.selectable_value(&mut self.mode, ViewMode::Result, "Result");
+        ui.selectable_value(&mut self.mode, ViewMode::Split, "Split");
+        ui.separator();
+        ui.checkbox(&mut self.show_landmarks, "Landmarks");
+        ui.checkbox(&mut self.show_mesh, "Mesh");
+    }
+
+    /// Draws the frame into the available space.
     pub fn ui(&mut self, ui: &mut egui::Ui) {
-        let ctx = ui.ctx().clone();
-        let count = self.frame_count();
-        ctx.input(|i| {
-            if i.key_pressed(egui::Key::ArrowRight) {
-                self.frame_index = (self.frame_index + 1).min(count.saturating_sub(1));
+        let Some(frame) = &self.frame else {
+            ui.centered_and_justified(|ui| ui.label("Open a video or a project (File > Open)."));
+            return;
+        };
+        let avail = ui.available_size();
+        let scale = (avail.x / frame.size.x)
+            .min(avail.y / frame.size.y)
+            .max(0.01);
+        let size = frame.size * scale;
+        let (response, painter) = ui.allocate_painter(avail, egui::Sense::click_and_drag());
+        let rect = egui::Rect::from_center_size(response.rect.center(), size);
+        let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
+        let result = frame.result.as_ref().unwrap_or(&frame.source);
+        match self.mode {
+            ViewMode::Original => {
+                painter.image(frame.source.id(), rect, uv, egui::Color32::WHITE);
             }
-            if i.key_pressed(egui::Key::ArrowLeft) {
-                self.frame_index = self.frame_index.saturating_sub(1);
+            ViewMode::Result => {
+                painter.image(result.id(), rect, uv, egui::Color32::WHITE);
             }
-        });
-        self.refresh(&ctx);
-
-        egui::Panel::top("file").show(ui, |ui| {
-            ui.horizontal(|ui| {
-                ui.label("Video:");
-                let edit = ui.text_edit_singleline(&mut self.path_text);
-                let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
-                if ui.button("Open").clicked() || enter {
-                    let path = PathBuf::from(self.path_text.trim());
-                    self.open(&path);
+            ViewMode::Split => {
+                if response.dragged() || response.clicked() {
+                    if let Some(p) = response.interact_pointer_pos() {
+                        self.wipe = ((p.x - rect.left()) / rect.width()).clamp(0.0, 1.0);
+                    }
                 }
-            });
-        });
-        egui::Panel::bottom("timeline").show(ui, |ui| {
-            if let Some(message) = &self.message {
-                ui.colored_label(egui::Color32::LIGHT_RED, message);
+                let x = rect.left() + rect.width() * self.wipe;
+                let left = egui::Rect::from_min_max(rect.min, egui::pos2(x, rect.bottom()));
+                let right = egui::Rect::from_min_max(egui::pos2(x, rect.top()), rect.max);
+                let uv_left = egui::Rect::from_min_max(uv.min, egui::pos2(self.wipe, 1.0));
+                let uv_right = egui::Rect::from_min_max(egui::pos2(self.wipe, 0.0), uv.max);
+                painter.image(frame.source.id(), left, uv_left, egui::Color32::WHITE);
+                painter.image(result.id(), right, uv_right, egui::Color32::WHITE);
+                painter.line_segment(
+                    [egui::pos2(x, rect.top()), egui::pos2(x, rect.bottom())],
+                    egui::Stroke::new(2.0, egui::Color32::WHITE),
+                );
+                let font = egui::FontId::proportional(13.0);
+                painter.text(
+                    rect.left_top() + egui::vec2(6.0, 4.0),
+                    egui::Align2::LEFT_TOP,
+                    "original",
+                    font.clone(),
+                    egui::Color32::WHITE,
+                );
+                painter.text(
+                    rect.right_top() + egui::vec2(-6.0, 4.0),
+                    egui::Align2::RIGHT_TOP,
+                    "result",
+                    font,
+                    egui::Color32::WHITE,
+                );
             }
-            if let Some(reader) = &self.reader {
-                let info = reader.info();
-                let count = info.frame_count();
-                ui.horizontal(|ui| {
-                    ui.spacing_mut().slider_width = (ui.available_width() - 260.0).max(100.0);
-                    ui.add(
-                        egui::Slider::new(&mut self.frame_index, 0..=count.saturating_sub(1))
-                            .text("frame"),
-                    );
-                    let t = info.frame_time(self.frame_index).unwrap_or(0.0);
-                    ui.label(format!("{t:.3} s / {:.3} s", info.video_duration()));
-                });
-                ui.label(format!(
-                    "{}  {}×{}  {} frames  {:.3} fps  (Left/Right arrow keys step one frame)",
-                    info.path.display(),
-                    info.video.width,
-                    info.video.height,
-                    count,
-                    info.video.avg_frame_rate.as_f64()
-                ));
+        }
+        let to_screen = |p: &[f32; 3]| {
+            egui::pos2(
+                rect.left() + p[0] / frame.size.x * rect.width(),
+                rect.top() + p[1] / frame.size.y * rect.height(),
+            )
+        };
+        let lines = connections();
+        if self.show_mesh
+            && let Some(mesh) = &frame.target_mesh
+        {
+            let stroke = egui::Stroke::new(
+                0.5,
+                egui::Color32::from_rgba_unmultiplied(255, 170, 60, 110),
+            );
+            for [a, b] in &lines.tesselation {
+                if let (Some(p), Some(q)) = (mesh.get(*a), mesh.get(*b)) {
+                    painter.line_segment([to_screen(p), to_screen(q)], stroke);
+                }
             }
-        });
-        egui::CentralPanel::default().show(ui, |ui| match &self.shown {
-            Some((_, texture)) => {
-                let size = texture.size_vec2();
-                let scale = (ui.available_width() / size.x)
-                    .min(ui.available_height() / size.y)
-                    .min(4.0);
-                ui.centered_and_justified(|ui| {
-                    ui.add(egui::Image::new(texture).fit_to_exact_size(size * scale));
-                });
+        }
+        if self.show_landmarks
+            && let Some(mesh) = &frame.tracked_mesh
+        {
+            let stroke = egui::Stroke::new(1.2, egui::Color32::from_rgb(80, 230, 255));
+            let contours = [
+                &lines.lips,
+                &lines.left_eye,
+                &lines.right_eye,
+                &lines.left_eyebrow,
+                &lines.right_eyebrow,
+                &lines.face_oval,
+            ];
+            for [a, b] in contours.into_iter().flatten() {
+                if let (Some(p), Some(q)) = (mesh.get(*a), mesh.get(*b)) {
+                    painter.line_segment([to_screen(p), to_screen(q)], stroke);
+                }
             }
-            None => {
-                ui.centered_and_justified(|ui| ui.label("Open a video to see its frames."));
-            }
-        });
-    }
-}
-
-fn to_color_image(frame: &VideoFrame) -> egui::ColorImage {
-    let (w, h) = frame.image.dimensions();
-    egui::ColorImage::from_rgb([w as usize, h as usize], frame.image.as_raw())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn opens_the_demo_clip_and_reports_missing_files() {
-        let viewer = Viewer::new(Some(moodshift::samples::demo_clip()), 5);
-        assert_eq!(viewer.frame_count(), 120);
-        assert_eq!(viewer.frame_index, 5);
-        assert!(viewer.message.is_none());
-        let missing = Viewer::new(Some(PathBuf::from("/no/such/video.mp4")), 0);
-        assert_eq!(missing.frame_count(), 0);
-        assert!(missing.message.as_deref().unwrap().contains("cannot read"));
+        }
     }
 }

@@ -88,10 +88,20 @@ pub struct ProjectRenderer {
 impl ProjectRenderer {
     /// Loads a tracked project and estimates its lighting and albedo.
     pub fn open(project_path: &Path, settings: &AppearanceSettings) -> anyhow::Result<Self> {
-        let project = Project::load(project_path)?;
+        Self::new(&Project::load(project_path)?, project_path, settings)
+    }
+
+    /// [`ProjectRenderer::open`] for a project already in memory (saved or not) at
+    /// `project_path`.
+    pub fn new(
+        project: &Project,
+        project_path: &Path,
+        settings: &AppearanceSettings,
+    ) -> anyhow::Result<Self> {
         let video = project.verify_source(project_path)?;
         let perf = project
             .performance
+            .clone()
             .context("the project has no tracking yet; run `moodshift track` first")?;
         let template = Template::bundled();
         let rig = Rig::for_subject(&template, &perf.identity);
@@ -184,6 +194,24 @@ impl ProjectRenderer {
             psnr_dynamic,
         })
     }
+}
+
+/// Writes frame `n`'s render passes (colour under the clip's lighting and albedo, depth, normal,
+/// uv) to the EXR file `output` atomically; `inputs` are never written over.
+pub fn write_frame_passes(
+    renderer: &mut ProjectRenderer,
+    n: usize,
+    output: &Path,
+    inputs: &[&Path],
+    overwrite: bool,
+) -> anyhow::Result<std::path::PathBuf> {
+    let out = crate::media::OutputFile::create(output, inputs, overwrite)?;
+    let r = renderer.render(n)?;
+    let a = &renderer.appearance;
+    let colour = crate::appearance::frames::shade_passes(&r.passes, &a.lighting, &a.albedo);
+    crate::render::exr_passes::write_passes(out.temp_path(), &r.passes, &colour)
+        .map_err(anyhow::Error::msg)?;
+    Ok(out.commit()?)
 }
 
 /// Saves the appearance beside the project (`NAME.albedo.exr` and a PNG preview) and records the

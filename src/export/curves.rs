@@ -248,3 +248,34 @@ fn presence_name(p: Presence) -> &'static str {
         Presence::Absent => "absent",
     }
 }
+
+/// `project` with the transformed curves (which must be current, see
+/// [`crate::transform::ensure_transformed`]) in place of the tracked weights; none when they
+/// have not been computed.
+pub fn with_transformed_weights(project: &Project) -> Option<Project> {
+    let curves = project.transformed.as_ref()?;
+    let mut out = project.clone();
+    let perf = out.performance.as_mut()?;
+    for (frame, weights) in perf.frames.iter_mut().zip(&curves.frames) {
+        frame.weights = weights.clone();
+    }
+    Some(out)
+}
+
+/// Writes the curves of `project` in `format` to `output` atomically (never over one of
+/// `inputs`; over an existing file only with `overwrite`). Returns the frames written.
+pub fn save(
+    project: &Project,
+    format: CurveFormat,
+    output: &std::path::Path,
+    inputs: &[&std::path::Path],
+    overwrite: bool,
+) -> anyhow::Result<usize> {
+    use anyhow::Context;
+    let text = render(project, format).map_err(anyhow::Error::msg)?;
+    let out = crate::media::OutputFile::create(output, inputs, overwrite)?;
+    std::fs::write(out.temp_path(), text)
+        .with_context(|| format!("writing {}", output.display()))?;
+    out.commit()?;
+    Ok(project.performance.as_ref().map_or(0, |p| p.frames.len()))
+}

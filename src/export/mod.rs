@@ -1,4 +1,6 @@
-//! Exports from a project: blendshape curves for animation tools and the edited video.
+//! Exports from a project: blendshape curves for animation tools, the edited video and the
+//! interactive preview of one edited frame.
 
 pub mod curves;
+pub mod preview;
 pub mod video;

@@ -478,6 +478,12 @@ impl Project {
         base.join(&self.source.path)
     }
 
+    /// Re-points the source path for saving the project at `to` instead of `from` (save as):
+    /// the same video, relative to the new folder when possible.
+    pub fn move_to(&mut self, from: &Path, to: &Path) {
+        self.source.path = relative_to(&self.source_path(from), to);
+    }
+
     /// Checks that the source video is where the project says and unchanged.
     pub fn verify_source(&self, project_path: &Path) -> Result<PathBuf, ProjectError> {
         let video = self.source_path(project_path);

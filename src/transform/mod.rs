@@ -89,19 +89,58 @@ pub fn fingerprint(project: &Project, models: &ModelSet) -> String {
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// The segment's source expression: the one it names, or detected from its tracked frames.
-fn source_of(
-    segment: &Segment,
-    tracked: &[Vec<f32>],
+/// The source expression of segment `number` (from 0): the one it names, or detected from its
+/// tracked frames; none when the segment has no tracked frame.
+pub fn segment_source(
+    project: &Project,
     models: &ModelSet,
-) -> Result<Expression, String> {
+    number: usize,
+) -> Result<Option<Expression>, TransformError> {
+    let perf = project
+        .performance
+        .as_ref()
+        .ok_or(TransformError::NotTracked)?;
+    let segment = project
+        .segments
+        .get(number)
+        .ok_or_else(|| TransformError::Segments(format!("there is no segment {}", number + 1)))?;
+    let mapping_error = |message: String| TransformError::Mapping {
+        segment: number + 1,
+        message,
+    };
+    let tracked: Vec<Vec<f32>> = (segment.start..segment.end.min(perf.frames.len()))
+        .filter(|&i| perf.frames[i].presence == Presence::Tracked)
+        .map(|i| perf.frames[i].weights.clone())
+        .collect();
+    if tracked.is_empty() {
+        return Ok(None);
+    }
     match segment.source.as_deref() {
-        Some(name) if name != "auto" => name.parse::<Expression>(),
+        Some(name) if name != "auto" => name.parse::<Expression>().map(Some),
         _ => models
-            .detect(tracked)
+            .detect(&tracked)
             .best()
+            .map(Some)
             .ok_or_else(|| "no models to detect the source expression with".to_string()),
     }
+    .map_err(mapping_error)
+}
+
+/// The weights the transformation gives each frame: the tracked ones where the face was found
+/// or interpolated, empty where it is absent.
+pub fn present_weights(project: &Project) -> Vec<Vec<f32>> {
+    project.performance.as_ref().map_or_else(Vec::new, |perf| {
+        perf.frames
+            .iter()
+            .map(|f| {
+                if f.presence != Presence::Absent && f.weights.len() == 52 {
+                    f.weights.clone()
+                } else {
+                    Vec::new()
+                }
+            })
+            .collect()
+    })
 }
 
 /// Transforms every segment of a tracked project with `models` and the project's settings.
@@ -139,34 +178,27 @@ pub fn transform_with(
         });
     }
     let transformer = Transformer::new(&perf.identity, settings);
-    let present: Vec<Vec<f32>> = perf
-        .frames
-        .iter()
-        .map(|f| {
-            if f.presence != Presence::Absent && f.weights.len() == 52 {
-                f.weights.clone()
-            } else {
-                Vec::new()
-            }
-        })
-        .collect();
+    let present = present_weights(project);
     for (number, segment) in project.segments.iter().enumerate() {
-        let mapping_error = |message: String| TransformError::Mapping {
-            segment: number + 1,
-            message,
-        };
-        let target: Expression = segment.expression.parse().map_err(mapping_error)?;
-        let tracked: Vec<Vec<f32>> = (segment.start..segment.end)
-            .filter(|&i| perf.frames[i].presence == Presence::Tracked)
-            .map(|i| perf.frames[i].weights.clone())
-            .collect();
-        if tracked.is_empty() {
+        let target: Expression =
+            segment
+                .expression
+                .parse()
+                .map_err(|message| TransformError::Mapping {
+                    segment: number + 1,
+                    message,
+                })?;
+        let Some(source) = segment_source(project, models, number)? else {
             sources.push(String::new());
             continue;
-        }
-        let source = source_of(segment, &tracked, models).map_err(mapping_error)?;
+        };
         sources.push(source.name().to_string());
-        let route = models.route(source, target).map_err(mapping_error)?;
+        let route = models
+            .route(source, target)
+            .map_err(|message| TransformError::Mapping {
+                segment: number + 1,
+                message,
+            })?;
         for (i, v) in transformer.segment(segment, &route, &present)? {
             frames[i] = v;
         }
@@ -203,10 +235,26 @@ impl Transformer {
         route: &Route<'_>,
         weights: &[Vec<f32>],
     ) -> Result<Vec<(usize, Vec<f32>)>, TransformError> {
+        self.segment_part(segment, route, weights, segment.start..segment.end)
+    }
+
+    /// [`Transformer::segment`] for the frames of `part` only (an interactive preview solves
+    /// the frame on screen): each gets exactly what the whole segment would give it, since
+    /// only its window's frames are mapped.
+    pub fn segment_part(
+        &self,
+        segment: &Segment,
+        route: &Route<'_>,
+        weights: &[Vec<f32>],
+        part: std::ops::Range<usize>,
+    ) -> Result<Vec<(usize, Vec<f32>)>, TransformError> {
         let k = self.window;
-        let frames: Vec<usize> = (segment.start..segment.end.min(weights.len()))
-            .filter(|&i| !weights[i].is_empty())
-            .collect();
+        let first = segment.start.max(part.start.saturating_sub(k));
+        let last = segment
+            .end
+            .min(weights.len())
+            .min(part.end.saturating_add(k));
+        let frames: Vec<usize> = (first..last).filter(|&i| !weights[i].is_empty()).collect();
         // G(v) and D(G(v)) once per frame.
         let mapped: Vec<(usize, Vec<f32>, f32)> = frames
             .par_iter()
@@ -220,6 +268,7 @@ impl Transformer {
         mapped
             .par_iter()
             .enumerate()
+            .filter(|(_, (i, _, _))| part.contains(i))
             .map(|(n, (i, _, _))| {
                 let i = *i;
                 let v: Vec<f64> = weights[i].iter().map(|&x| f64::from(x)).collect();
