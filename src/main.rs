@@ -550,14 +550,21 @@ fn run(command: Command) -> anyhow::Result<()> {
         }
         Command::Demo { output } => run_demo(&output),
         Command::Bench(options) => {
-            let rows = bench::run_media(&options)?;
-            bench::print_media(&rows, &options);
-            println!();
-            let rows = bench::run_tracking(&options)?;
-            bench::print_tracking(&rows);
-            println!();
-            let rows = bench::export::run_export(&options)?;
-            bench::export::print_export(&rows);
+            use moodshift::bench::BenchPart;
+            if options.runs(BenchPart::Media) {
+                let rows = bench::run_media(&options)?;
+                bench::print_media(&rows, &options);
+                println!();
+            }
+            if options.runs(BenchPart::Tracking) {
+                let rows = bench::run_tracking(&options)?;
+                bench::print_tracking(&rows);
+                println!();
+            }
+            if options.runs(BenchPart::Export) {
+                let rows = bench::export::run_export(&options)?;
+                bench::export::print_export(&rows);
+            }
             Ok(())
         }
     }

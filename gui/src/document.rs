@@ -191,13 +191,14 @@ impl Document {
         Ok(())
     }
 
-    /// Writes the unsaved state to the autosave file beside the project (atomically); nothing
-    /// when there is nothing unsaved.
+    /// Writes the unsaved state to the autosave file beside the project (atomically); with
+    /// nothing unsaved (say, every edit undone) an old autosave is removed instead.
     pub fn autosave(&self) -> anyhow::Result<Option<PathBuf>> {
+        let path = autosave_path(&self.path);
         if !self.is_dirty() {
+            let _ = std::fs::remove_file(&path);
             return Ok(None);
         }
-        let path = autosave_path(&self.path);
         let text = self.project.to_ron()?;
         let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
         let mut temp = tempfile::NamedTempFile::new_in(dir.unwrap_or(Path::new(".")))?;
@@ -308,6 +309,14 @@ mod tests {
         assert!(reopened.is_dirty());
         reopened.save().unwrap();
         assert!(!has_recovery(&path), "saving drops the autosave");
+        // An autosave whose edits were all undone is removed at the next autosave.
+        reopened
+            .edit("add", vec![Segment::new(0, 5, "sad")])
+            .unwrap();
+        reopened.autosave().unwrap().unwrap();
+        reopened.undo();
+        assert_eq!(reopened.autosave().unwrap(), None);
+        assert!(!autosave_path(&path).exists());
         assert_eq!(Project::load(&path).unwrap().segments, edited);
 
         // Save as into another folder keeps the video reachable.

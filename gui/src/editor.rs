@@ -209,6 +209,11 @@ impl Editor {
             .collect();
     }
 
+    /// Whether a job (tracking, an export) is running.
+    pub fn job_running(&self) -> bool {
+        self.job.is_some()
+    }
+
     /// The recent files, newest first.
     pub fn recent_files(&self) -> &[PathBuf] {
         &self.recent.files
@@ -371,12 +376,11 @@ impl Editor {
         }
     }
 
-    fn start_track(&mut self) {
+    /// Starts tracking the project's video in the background (saving the project first).
+    pub fn start_track(&mut self) {
         let Some(doc) = self.doc.as_ref() else { return };
-        if !doc.on_disk || doc.is_dirty() {
-            if !self.save() {
-                return;
-            }
+        if (!doc.on_disk || doc.is_dirty()) && !self.save() {
+            return;
         }
         let path = self.doc.as_ref().expect("a document").path.clone();
         self.job = Some(Job::track(&path));
@@ -500,7 +504,16 @@ impl Editor {
                 }
                 _ => "cancelled; nothing was written",
             }),
-            JobEnd::Failed(message) => self.error(message),
+            JobEnd::Failed(message) => {
+                if kind == JobKind::Track {
+                    // The tracking was saved even when it found no face: show what it found.
+                    if let Some(doc) = self.doc.as_mut() {
+                        let _ = doc.reload_from_disk();
+                    }
+                    self.restart_worker(ctx);
+                }
+                self.error(message);
+            }
         }
     }
 
@@ -533,7 +546,7 @@ impl Editor {
                         let t = ctx.load_texture(format!("thumb-{n}"), image, Default::default());
                         self.thumbnails.insert(n, t);
                     }
-                    Ok(Reply::Error(m)) => self.status = Some((m, true)),
+                    // A video that cannot be read is reported by the frame worker.
                     Ok(_) => {}
                     Err(std::sync::mpsc::TryRecvError::Empty) => break,
                     Err(std::sync::mpsc::TryRecvError::Disconnected) => {
@@ -587,6 +600,12 @@ impl Editor {
         let cutoff = Instant::now() - Duration::from_secs(1);
         p.shown.retain(|t| *t >= cutoff);
         ctx.request_repaint();
+    }
+
+    fn toggle_play(&mut self) {
+        if self.playing.take().is_none() {
+            self.play(1.0);
+        }
     }
 
     fn play(&mut self, speed: f64) {
@@ -672,11 +691,7 @@ impl Editor {
                 "save as" => self.save_as_dialog = true,
                 "open" => self.open_dialog = true,
                 "export" => self.export.open = true,
-                "play" => {
-                    if self.playing.take().is_none() {
-                        self.play(1.0);
-                    }
-                }
+                "play" => self.toggle_play(),
                 "k" => self.playing = None,
                 "l" | "j" => {
                     let sign = if action == "l" { 1.0 } else { -1.0 };
@@ -772,7 +787,11 @@ impl Editor {
     pub fn ui(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
         if let Some(path) = self.startup.take() {
+            // A selection given with the startup file applies to it.
+            let keep = self.selected;
             self.open(&ctx, &path);
+            let n = self.doc.as_ref().map_or(0, |d| d.project.segments.len());
+            self.selected = keep.filter(|&k| k < n);
         }
         self.ui_frames.push(Instant::now());
         let cutoff = Instant::now() - Duration::from_secs(1);
@@ -804,7 +823,8 @@ impl Editor {
     }
 
     fn autosave(&mut self) {
-        if self.last_autosave.elapsed() < self.autosave_every {
+        // While recovery is being offered, the old autosave is what it offers: leave it.
+        if self.recovery_prompt || self.last_autosave.elapsed() < self.autosave_every {
             return;
         }
         self.last_autosave = Instant::now();
@@ -912,9 +932,7 @@ impl Editor {
                 "Play"
             };
             if ui.button(play_label).clicked() {
-                if self.playing.take().is_none() {
-                    self.play(1.0);
-                }
+                self.toggle_play();
             }
             let mut frame = self.playhead;
             let drag = ui.add(

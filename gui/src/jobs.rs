@@ -63,6 +63,13 @@ impl Job {
                 },
                 cancel,
             )?;
+            if report.found == 0 {
+                anyhow::bail!(
+                    "no face was found in any of the {} frames; there is nothing to edit in this \
+                     video",
+                    report.frames
+                );
+            }
             Ok(format!(
                 "tracked {} frames, a face in {}",
                 report.frames, report.found
@@ -117,7 +124,13 @@ impl Job {
         let cancel = Arc::new(AtomicBool::new(false));
         let handle = {
             let (counter, cancel) = (counter.clone(), cancel.clone());
-            std::thread::spawn(move || work(&counter, &cancel))
+            std::thread::spawn(move || {
+                // The job and every thread it starts (its own rayon pool, the decoder's
+                // threads) run below the UI's priority, so the window stays responsive.
+                lower_priority();
+                let pool = rayon::ThreadPoolBuilder::new().build()?;
+                pool.install(|| work(&counter, &cancel))
+            })
         };
         Job {
             kind,
@@ -183,5 +196,13 @@ impl Job {
             }
             std::thread::sleep(Duration::from_millis(10));
         }
+    }
+}
+
+/// Lowers the calling thread's scheduling priority (nice 10); threads it starts inherit it.
+fn lower_priority() {
+    // SAFETY: setpriority only reads its arguments; on Linux `who = 0` is the calling thread.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, 10);
     }
 }

@@ -33,13 +33,22 @@ struct Args {
     /// Window size, WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x800")]
     size: String,
+    /// Where the split-screen wipe starts, 0 (left) … 1 (right).
+    #[arg(long, default_value_t = 0.5)]
+    wipe: f32,
     /// Once everything is on screen, save a screenshot of the window here and quit.
     #[arg(long)]
     screenshot: Option<PathBuf>,
+    /// Track the opened video, redrawing continuously, print the UI's frame rate while the
+    /// tracking runs, and quit (the responsiveness benchmark).
+    #[arg(long)]
+    measure_tracking: bool,
 }
 
 struct App {
     editor: Editor,
+    /// Frame times while tracking, for `--measure-tracking`.
+    tracking_frames: Option<Vec<std::time::Instant>>,
     screenshot: Option<PathBuf>,
     /// Frames drawn since the editor went idle (a screenshot waits for a few).
     settled: usize,
@@ -50,6 +59,13 @@ struct App {
 impl eframe::App for App {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         self.editor.ui(ui);
+        if let Some(frames) = self.tracking_frames.as_mut() {
+            if measure_tracking(&mut self.editor, frames, ui.ctx()) {
+                self.tracking_frames = None;
+                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+            return;
+        }
         let Some(path) = self.screenshot.clone() else {
             return;
         };
@@ -90,6 +106,55 @@ impl eframe::App for App {
     }
 }
 
+/// `--measure-tracking`: starts the tracking once the project is open, records every frame
+/// drawn while it runs and prints the frame rate when it ends (then returns true).
+fn measure_tracking(
+    editor: &mut Editor,
+    frames: &mut Vec<std::time::Instant>,
+    ctx: &egui::Context,
+) -> bool {
+    ctx.request_repaint();
+    if editor.document().is_none() {
+        return false;
+    }
+    if frames.is_empty() && !editor.job_running() {
+        editor.start_track();
+        frames.push(std::time::Instant::now());
+        return false;
+    }
+    if editor.job_running() {
+        frames.push(std::time::Instant::now());
+        return false;
+    }
+    let seconds = frames
+        .last()
+        .zip(frames.first())
+        .map_or(0.0, |(b, a)| b.duration_since(*a).as_secs_f64());
+    let gaps: Vec<f64> = frames
+        .windows(2)
+        .map(|w| w[1].duration_since(w[0]).as_secs_f64() * 1e3)
+        .collect();
+    let mut sorted = gaps.clone();
+    sorted.sort_by(f64::total_cmp);
+    let pct = |q: f64| {
+        sorted
+            .get(((sorted.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
+    println!(
+        "UI while tracking: {} frames in {seconds:.1} s = {:.1} fps; frame time median {:.1} ms, \
+         95th percentile {:.1} ms, worst {:.1} ms; {}",
+        frames.len(),
+        frames.len() as f64 / seconds.max(1e-9),
+        pct(0.5),
+        pct(0.95),
+        pct(1.0),
+        editor.status().map_or("", |(m, _)| m)
+    );
+    true
+}
+
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
     let (w, h) = args
@@ -106,6 +171,7 @@ fn main() -> std::process::ExitCode {
         _ => ViewMode::Split,
     };
     editor.viewer.show_mesh = args.mesh;
+    editor.viewer.wipe = args.wipe.clamp(0.0, 1.0);
     editor.viewer.show_landmarks = args.landmarks;
     if !args.curves.is_empty() {
         editor.set_curves(&args.curves);
@@ -119,6 +185,7 @@ fn main() -> std::process::ExitCode {
     };
     let app = App {
         editor,
+        tracking_frames: args.measure_tracking.then(Vec::new),
         screenshot: args.screenshot,
         settled: 0,
         requested: false,

@@ -266,17 +266,21 @@ impl Timeline {
         painter.rect_filled(rect, 2.0, visuals.extreme_bg_color);
         painter.rect_filled(ruler, 0.0, visuals.faint_bg_color);
         self.draw_ruler(&painter, ruler, view, &x_of, per_point);
-        for (&f, texture) in view.thumbnails {
-            let size = texture.size_vec2();
-            let w = size.x * STRIP / size.y.max(1.0);
-            let x = x_of(f as f32);
-            if x + w < rect.left() || x > rect.right() {
-                continue;
+        // Thumbnails side by side, each the nearest decoded one at or before its tile's frame.
+        if let Some((_, first)) = view.thumbnails.iter().next() {
+            let size = first.size_vec2();
+            let w = (size.x * STRIP / size.y.max(1.0)).max(8.0);
+            let strip_painter = painter.with_clip_rect(strip);
+            let mut x = strip.left();
+            while x < strip.right() {
+                let f = frame_at(x);
+                if let Some((_, texture)) = view.thumbnails.range(..=f).next_back() {
+                    let r =
+                        egui::Rect::from_min_size(egui::pos2(x, strip.top()), egui::vec2(w, STRIP));
+                    strip_painter.image(texture.id(), r, uv_full(), egui::Color32::WHITE);
+                }
+                x += w;
             }
-            let r = egui::Rect::from_min_size(egui::pos2(x, strip.top()), egui::vec2(w, STRIP));
-            painter
-                .with_clip_rect(strip)
-                .image(texture.id(), r, uv_full(), egui::Color32::WHITE);
         }
         painter.rect_filled(lane, 0.0, visuals.faint_bg_color);
         let shown = match &self.drag {

@@ -118,10 +118,10 @@ impl Viewer {
                 painter.image(result.id(), rect, uv, egui::Color32::WHITE);
             }
             ViewMode::Split => {
-                if response.dragged() || response.clicked() {
-                    if let Some(p) = response.interact_pointer_pos() {
-                        self.wipe = ((p.x - rect.left()) / rect.width()).clamp(0.0, 1.0);
-                    }
+                if (response.dragged() || response.clicked())
+                    && let Some(p) = response.interact_pointer_pos()
+                {
+                    self.wipe = ((p.x - rect.left()) / rect.width()).clamp(0.0, 1.0);
                 }
                 let x = rect.left() + rect.width() * self.wipe;
                 let left = egui::Rect::from_min_max(rect.min, egui::pos2(x, rect.bottom()));
@@ -135,20 +135,24 @@ impl Viewer {
                     egui::Stroke::new(2.0, egui::Color32::WHITE),
                 );
                 let font = egui::FontId::proportional(13.0);
-                painter.text(
-                    rect.left_top() + egui::vec2(6.0, 4.0),
-                    egui::Align2::LEFT_TOP,
-                    "original",
-                    font.clone(),
-                    egui::Color32::WHITE,
-                );
-                painter.text(
-                    rect.right_top() + egui::vec2(-6.0, 4.0),
-                    egui::Align2::RIGHT_TOP,
-                    "result",
-                    font,
-                    egui::Color32::WHITE,
-                );
+                for (anchor, align, text) in [
+                    (
+                        rect.left_top() + egui::vec2(6.0, 4.0),
+                        egui::Align2::LEFT_TOP,
+                        "original",
+                    ),
+                    (
+                        rect.right_top() + egui::vec2(-6.0, 4.0),
+                        egui::Align2::RIGHT_TOP,
+                        "result",
+                    ),
+                ] {
+                    let galley =
+                        painter.layout_no_wrap(text.into(), font.clone(), egui::Color32::WHITE);
+                    let r = align.anchor_size(anchor, galley.size()).expand(3.0);
+                    painter.rect_filled(r, 3.0, egui::Color32::from_black_alpha(150));
+                    painter.galley(r.min + egui::vec2(3.0, 3.0), galley, egui::Color32::WHITE);
+                }
             }
         }
         let to_screen = |p: &[f32; 3]| {

@@ -140,7 +140,12 @@ fn run(
     // Why frames cannot be shown, when they cannot.
     let mut broken = None;
     let mut preview = None;
-    if project.performance.is_some() {
+    let has_face = project.performance.as_ref().is_some_and(|p| {
+        p.frames
+            .iter()
+            .any(|f| f.presence == moodshift::fit::Presence::Tracked)
+    });
+    if has_face {
         match Preview::open(&project, &path, AppearanceKind::Warp) {
             Ok(p) => {
                 send(Reply::Ready(p.appearance_ms));

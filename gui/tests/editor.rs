@@ -243,3 +243,220 @@ fn a_project_whose_video_is_missing_says_so_and_keeps_running() {
     assert!(error && message.contains("junk.ron"), "{message}");
     assert_eq!(h.state().document().unwrap().name(), "orphan.ron");
 }
+
+/// Plays with `key` pressed `presses` times for about `ms` milliseconds, stops with K and
+/// returns (frames moved, fewest and most frames the video's rate allows in the time bounds).
+fn play_for(
+    h: &mut Harness<'_, Editor>,
+    key: Key,
+    presses: usize,
+    speed: f64,
+    ms: u64,
+) -> (i64, f64, f64) {
+    let fps = 30000.0 / 1001.0;
+    let from = h.state().playhead as i64;
+    for _ in 0..presses {
+        h.key_press(key);
+    }
+    let before_start = Instant::now();
+    h.step();
+    let after_start = Instant::now();
+    std::thread::sleep(Duration::from_millis(ms));
+    let before_last = Instant::now();
+    h.step();
+    let after_last = Instant::now();
+    h.key_press(Key::K);
+    h.step();
+    let moved = h.state().playhead as i64 - from;
+    let shortest = before_last.duration_since(after_start).as_secs_f64();
+    let longest = after_last.duration_since(before_start).as_secs_f64();
+    let (a, b) = (shortest * fps * speed, longest * fps * speed);
+    (moved, a.min(b) - 1.0, a.max(b) + 1.0)
+}
+
+#[test]
+fn playback_runs_at_the_video_rate_and_jkl_space_control_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = carphone_copy(dir.path());
+    let mut h = harness(&path, dir.path());
+    settle(&mut h);
+    // Space plays at the video's rate (the playhead follows the clock; frames the machine
+    // cannot show in time are dropped).
+    let (moved, lo, hi) = play_for(&mut h, Key::Space, 1, 1.0, 600);
+    assert!(
+        (lo..=hi).contains(&(moved as f64)),
+        "{moved} frames, expected {lo:.1}–{hi:.1}"
+    );
+    // Stopped: the playhead stays.
+    let at = h.state().playhead;
+    std::thread::sleep(Duration::from_millis(100));
+    h.step();
+    assert_eq!(h.state().playhead, at);
+    // L twice: forwards at twice the rate.
+    let (moved, lo, hi) = play_for(&mut h, Key::L, 2, 2.0, 300);
+    assert!(
+        (lo..=hi).contains(&(moved as f64)),
+        "{moved} frames at 2×, expected {lo:.1}–{hi:.1}"
+    );
+    // J: backwards at the video's rate.
+    let (moved, lo, hi) = play_for(&mut h, Key::J, 1, -1.0, 300);
+    assert!(
+        (lo..=hi).contains(&(moved as f64)),
+        "{moved} frames backwards, expected {lo:.1}–{hi:.1}"
+    );
+}
+
+#[test]
+fn a_video_is_tracked_in_the_background_and_exported_from_the_dialog() {
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("talk.mp4");
+    std::fs::copy(moodshift::samples::carphone(), &video).unwrap();
+    let mut h = harness(&video, dir.path());
+    settle(&mut h);
+    let doc = h.state().document().unwrap();
+    assert!(doc.project.performance.is_none());
+    assert!(
+        !doc.on_disk,
+        "a new project is not written before it is saved"
+    );
+    // Cancel at once: the project stays untracked, and says so.
+    h.get_by_label("Track").click();
+    h.step();
+    h.step();
+    assert!(h.state().job_running());
+    h.get_by_label("Cancel").click();
+    settle(&mut h);
+    assert!(h.state().document().unwrap().project.performance.is_none());
+    assert!(h.state().status().unwrap().0.contains("cancelled"));
+    // Track for real: the UI keeps drawing while the job runs.
+    h.get_by_label("Track").click();
+    h.step();
+    h.step();
+    assert!(h.state().job_running());
+    let mut frames_while_tracking = 0;
+    while h.state().job_running() {
+        h.step();
+        frames_while_tracking += 1;
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    settle(&mut h);
+    assert!(frames_while_tracking > 10);
+    let doc = h.state().document().unwrap();
+    let perf = doc.project.performance.as_ref().expect("tracked");
+    assert_eq!(perf.frames.len(), 120);
+    assert!(
+        Project::load(&dir.path().join("talk.ron"))
+            .unwrap()
+            .performance
+            .is_some()
+    );
+
+    // A segment with I/O, then the export dialog writes the video and the curves.
+    h.state_mut().playhead = 20;
+    h.key_press(Key::I);
+    h.step();
+    h.state_mut().playhead = 79;
+    h.key_press(Key::O);
+    h.step();
+    assert_eq!(segments(&h).len(), 1);
+    h.key_press_modifiers(Modifiers::COMMAND, Key::E);
+    h.step();
+    h.get_by_label("Export video").click();
+    h.step();
+    settle(&mut h);
+    let out = dir.path().join("talk.edited.mp4");
+    let (message, error) = h.state().status().unwrap();
+    assert!(!error, "{message}");
+    assert!(
+        message.contains("120 frames (60 with the new expression)"),
+        "{message}"
+    );
+    let info = moodshift::media::probe(&out).unwrap();
+    assert_eq!(info.video.frames.len(), 120);
+    assert!(
+        !h.state().document().unwrap().is_dirty(),
+        "saved before the export"
+    );
+    // Exporting again does not overwrite unless asked.
+    h.get_by_label("Export video").click();
+    h.step();
+    settle(&mut h);
+    assert!(h.state().status().unwrap().1, "refused: the file exists");
+    h.get_by_label("Export curves").click();
+    h.step();
+    settle(&mut h);
+    let csv = std::fs::read_to_string(dir.path().join("talk.livelink.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 121);
+    assert!(csv.starts_with("Timecode,BlendShapeCount,EyeBlinkLeft"));
+}
+
+#[test]
+fn a_video_without_a_face_says_so_after_tracking() {
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("pattern.mp4");
+    let status = std::process::Command::new("ffmpeg")
+        .args([
+            "-v",
+            "error",
+            "-y",
+            "-f",
+            "lavfi",
+            "-i",
+            "testsrc2=size=320x240:rate=25",
+            "-t",
+            "2",
+        ])
+        .args([
+            "-c:v", "libx264", "-preset", "veryfast", "-pix_fmt", "yuv420p",
+        ])
+        .arg(&video)
+        .status()
+        .expect("the ffmpeg CLI is installed (see README)");
+    assert!(status.success());
+    let mut h = harness(&video, dir.path());
+    settle(&mut h);
+    h.get_by_label("Track").click();
+    h.step();
+    h.step();
+    settle(&mut h);
+    let (message, error) = h.state().status().unwrap();
+    assert!(
+        error && message.contains("no face was found in any of the 50 frames"),
+        "{message}"
+    );
+    // The viewer still shows the frames.
+    h.state_mut().playhead = 30;
+    settle(&mut h);
+    assert_eq!(h.state().viewer.shown_index(), Some(30));
+}
+
+#[test]
+fn unsaved_edits_are_autosaved_and_recovered_after_a_crash() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = carphone_copy(dir.path());
+    let mut h = harness(&path, dir.path());
+    settle(&mut h);
+    let (rect, y) = lane(&h);
+    drag(
+        &mut h,
+        egui::pos2(rect.left() + 100.0, y),
+        egui::pos2(rect.left() + 400.0, y),
+    );
+    let made = segments(&h);
+    assert_eq!(made.len(), 1);
+    h.state_mut().autosave_every = Duration::ZERO;
+    h.step();
+    let autosave = moodshift_gui::document::autosave_path(&path);
+    assert!(autosave.exists());
+    // The "crash": the editor goes away without saving; the project file is unchanged.
+    drop(h);
+    assert!(Project::load(&path).unwrap().segments.is_empty());
+    let mut h = harness(&path, dir.path());
+    settle(&mut h);
+    h.get_by_label("Recover").click();
+    h.step();
+    h.step();
+    assert_eq!(segments(&h), made);
+    assert!(h.state().document().unwrap().is_dirty());
+    assert!(h.state().status().unwrap().0.contains("recovered"));
+}

@@ -11,6 +11,7 @@ use anyhow::{Context, bail};
 
 use super::BenchOptions;
 use crate::appearance::clip::{AppearanceSettings, ProjectRenderer};
+use crate::export::preview::Preview;
 use crate::export::video::{AppearanceKind, ExportOptions, ExpressionEdit, export_project};
 use crate::mapping::ModelSet;
 use crate::media::FrameReader;
@@ -35,6 +36,9 @@ pub struct ExportBenchRow {
     pub export_fps: f64,
     /// `ffmpeg -i IN -c:v libx264 -preset P -crf C -c:a copy OUT` on the same file.
     pub ffmpeg_fps: f64,
+    /// The editor's frame preview (seek + decode + transform + composite of one frame, in a
+    /// scrambled order as when scrubbing): median and worst, ms.
+    pub preview_ms: (f64, f64),
 }
 
 /// Sizes the export is measured at.
@@ -87,6 +91,7 @@ pub fn run_export(options: &BenchOptions) -> anyhow::Result<Vec<ExportBenchRow>>
             composed += usize::from(edit.compose(n, &mut img).is_some());
         }
         let composite_ms = start.elapsed().as_secs_f64() * 1e3 / composed.max(1) as f64;
+        let preview_ms = preview_latency(&p, &project, frames)?;
         let mut best_export = 0.0f64;
         let mut best_ffmpeg = 0.0f64;
         for _ in 0..options.repeat.max(1) {
@@ -122,9 +127,33 @@ pub fn run_export(options: &BenchOptions) -> anyhow::Result<Vec<ExportBenchRow>>
             composite_ms,
             export_fps: best_export,
             ffmpeg_fps: best_ffmpeg,
+            preview_ms,
         });
     }
     Ok(rows)
+}
+
+/// The editor's preview of single frames in a scrambled order (jumps forward and back, as a
+/// user scrubs): each seeks, decodes, transforms the frame from the timeline and composites
+/// it. Returns the median and the worst time, ms.
+fn preview_latency(
+    project: &Project,
+    path: &std::path::Path,
+    frames: usize,
+) -> anyhow::Result<(f64, f64)> {
+    let mut preview = Preview::open(project, path, AppearanceKind::Warp)?;
+    let models = ModelSet::bundled();
+    let mut times = Vec::new();
+    // A fixed scramble of the whole clip: 37 is coprime to the clip lengths used here.
+    for k in 0..frames.min(40) {
+        let n = (k * 37 + 11) % frames;
+        let start = Instant::now();
+        let f = preview.frame(project, models, n)?;
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(f);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok((times[times.len() / 2], times[times.len() - 1]))
 }
 
 /// Prints export rows as a table.
@@ -133,7 +162,7 @@ pub fn print_export(rows: &[ExportBenchRow]) {
         "export with a neutral → happy segment over the whole clip (tracked beforehand), beside a plain ffmpeg transcode of the same file"
     );
     println!(
-        "{:<10} {:>6} {:>15} {:>16} {:>16} {:>11} {:>11} {:>7}",
+        "{:<10} {:>6} {:>12} {:>15} {:>15} {:>11} {:>11} {:>7} {:>19}",
         "clip",
         "frames",
         "track ms/fr",
@@ -141,11 +170,12 @@ pub fn print_export(rows: &[ExportBenchRow]) {
         "composite ms/fr",
         "export fps",
         "ffmpeg fps",
-        "ratio"
+        "ratio",
+        "preview ms med/max"
     );
     for r in rows {
         println!(
-            "{:<10} {:>6} {:>15.2} {:>16.3} {:>16.2} {:>11.1} {:>11.1} {:>6.2}×",
+            "{:<10} {:>6} {:>12.2} {:>15.3} {:>15.2} {:>11.1} {:>11.1} {:>6.2}× {:>10.1} / {:>6.1}",
             r.clip,
             r.frames,
             r.track_ms,
@@ -153,10 +183,12 @@ pub fn print_export(rows: &[ExportBenchRow]) {
             r.composite_ms,
             r.export_fps,
             r.ffmpeg_fps,
-            r.export_fps / r.ffmpeg_fps.max(1e-9)
+            r.export_fps / r.ffmpeg_fps.max(1e-9),
+            r.preview_ms.0,
+            r.preview_ms.1
         );
     }
     println!(
-        "(track = landmarks + clip fit; transform = mapping + Eq. 6; composite = re-render + mouth warp + pyramid blend, one thread; export = appearance estimate + decode + composite + encode + audio copy, both cores)"
+        "(track = landmarks + clip fit; transform = mapping + Eq. 6; composite = re-render + mouth warp + pyramid blend, one thread; export = appearance estimate + decode + composite + encode + audio copy, both cores; preview = the editor's one-frame seek + decode + transform + composite, scrambled order)"
     );
 }

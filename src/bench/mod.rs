@@ -36,6 +36,27 @@ pub struct BenchOptions {
     /// Measure this file instead of generated clips.
     #[arg(long)]
     pub input: Option<PathBuf>,
+    /// Parts to run (default: all).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub only: Vec<BenchPart>,
+}
+
+/// The parts of `moodshift bench`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchPart {
+    /// Decode, encode and transcode beside ffmpeg.
+    Media,
+    /// The tracking stages per frame.
+    Tracking,
+    /// The edited export end to end and the editor's frame preview.
+    Export,
+}
+
+impl BenchOptions {
+    /// Whether `part` is to run.
+    pub fn runs(&self, part: BenchPart) -> bool {
+        self.only.is_empty() || self.only.contains(&part)
+    }
 }
 
 /// Parses `WIDTHxHEIGHT`.
