@@ -37,23 +37,32 @@ impl Document {
         Ok(doc)
     }
 
-    /// A new project for a video, to be saved as `VIDEO.ron` beside it (not written yet).
-    pub fn from_video(video: &Path) -> anyhow::Result<Self> {
-        let path = video.with_extension("ron");
-        let project = Project::new(video, &path, TrackerSettings::default())?;
-        Ok(Document::with(project, path, false))
-    }
-
-    /// Opens `path`: a project file (`.ron`) or a video (a new project beside it).
+    /// Opens `path`: a project file (`.ron`) or a video — its project `VIDEO.ron` when that
+    /// exists and is of this video, else a new project under a free name beside it (an
+    /// existing project is never replaced by a new one).
     pub fn open_any(path: &Path) -> anyhow::Result<Self> {
         if path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("ron"))
         {
-            Document::open(path)
-        } else {
-            Document::from_video(path)
+            return Document::open(path);
         }
+        let same_video = |project: &Path| {
+            Project::load(project)
+                .is_ok_and(|p| moodshift::media::output::same_file(&p.source_path(project), path))
+        };
+        let mut candidate = path.with_extension("ron");
+        let mut k = 1;
+        while candidate.exists() {
+            if same_video(&candidate) {
+                return Document::open(&candidate);
+            }
+            let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+            candidate = path.with_file_name(format!("{stem}-{k}.ron"));
+            k += 1;
+        }
+        let project = Project::new(path, &candidate, TrackerSettings::default())?;
+        Ok(Document::with(project, candidate, false))
     }
 
     fn with(project: Project, path: PathBuf, on_disk: bool) -> Self {
@@ -227,9 +236,13 @@ impl Document {
     }
 
     /// Takes the tracking (and whatever else a job wrote) from the saved file at `path`,
-    /// keeping the timeline being edited.
+    /// keeping the timeline being edited; when the file's timeline differs from it (a save
+    /// during the job was overwritten by the job's own), the document counts as unsaved.
     pub fn reload_from_disk(&mut self) -> anyhow::Result<()> {
         let saved = Project::load(&self.path)?;
+        if saved.segments != self.project.segments {
+            self.saved_id = None;
+        }
         let segments = self.project.segments.clone();
         self.project = Project { segments, ..saved };
         Ok(())
@@ -318,6 +331,18 @@ mod tests {
         assert_eq!(reopened.autosave().unwrap(), None);
         assert!(!autosave_path(&path).exists());
         assert_eq!(Project::load(&path).unwrap().segments, edited);
+
+        // Opening a video finds its project; a project of another video under the same name
+        // is left alone and the new project gets a free name.
+        let local = dir.path().join("carphone.mp4");
+        std::fs::copy(moodshift::samples::carphone(), &local).unwrap();
+        let mut fresh = Document::open_any(&local).unwrap();
+        assert_eq!(fresh.path, dir.path().join("carphone-1.ron"));
+        assert!(!fresh.on_disk);
+        fresh.save().unwrap();
+        let found = Document::open_any(&local).unwrap();
+        assert_eq!(found.path, dir.path().join("carphone-1.ron"));
+        assert!(found.on_disk);
 
         // Save as into another folder keeps the video reachable.
         let other = dir.path().join("sub");

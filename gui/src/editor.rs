@@ -120,6 +120,8 @@ pub struct Editor {
     pub export: ExportDialog,
     recovery_prompt: bool,
     close_prompt: bool,
+    /// A file to open once the user has decided about the unsaved changes.
+    pending_open: Option<PathBuf>,
     allow_close: bool,
     playing: Option<Playback>,
     mark_in: Option<usize>,
@@ -171,6 +173,7 @@ impl Editor {
             },
             recovery_prompt: false,
             close_prompt: false,
+            pending_open: None,
             allow_close: false,
             playing: None,
             mark_in: None,
@@ -240,7 +243,16 @@ impl Editor {
     }
 
     /// Opens a project or a video; a failure leaves the current document open and says why.
+    /// With unsaved changes in the open project it asks first.
     pub fn open(&mut self, ctx: &egui::Context, path: &Path) {
+        if self.doc.as_ref().is_some_and(Document::is_dirty) {
+            self.pending_open = Some(path.to_path_buf());
+            return;
+        }
+        self.open_now(ctx, path);
+    }
+
+    fn open_now(&mut self, ctx: &egui::Context, path: &Path) {
         if self.job.is_some() {
             self.error(
                 "wait for the running job to finish (or cancel it) before opening another file",
@@ -1301,6 +1313,31 @@ impl Editor {
                         if let Some(doc) = &self.doc {
                             doc.discard_autosave();
                         }
+                    }
+                });
+            });
+        }
+        if let Some(path) = self.pending_open.clone() {
+            let name = self.doc.as_ref().map(Document::name).unwrap_or_default();
+            egui::Modal::new(egui::Id::unique("unsaved-open")).show(ctx, |ui| {
+                ui.heading(format!("{name} has unsaved changes"));
+                ui.label(format!("Open {} anyway?", path.display()));
+                ui.horizontal(|ui| {
+                    if ui.button("Save and open").clicked() {
+                        self.pending_open = None;
+                        if self.save() {
+                            self.open_now(ctx, &path);
+                        }
+                    }
+                    if ui.button("Discard changes").clicked() {
+                        self.pending_open = None;
+                        if let Some(doc) = &self.doc {
+                            doc.discard_autosave();
+                        }
+                        self.open_now(ctx, &path);
+                    }
+                    if ui.button("Cancel").clicked() {
+                        self.pending_open = None;
                     }
                 });
             });

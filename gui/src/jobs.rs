@@ -200,7 +200,7 @@ impl Job {
 }
 
 /// Lowers the calling thread's scheduling priority (nice 10); threads it starts inherit it.
-fn lower_priority() {
+pub fn lower_priority() {
     // SAFETY: setpriority only reads its arguments; on Linux `who = 0` is the calling thread.
     unsafe {
         libc::setpriority(libc::PRIO_PROCESS, 0, 10);

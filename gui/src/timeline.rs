@@ -181,6 +181,13 @@ impl Timeline {
                 Drag::Scrub
             });
         }
+        // A timeline changed under a drag (an undo meanwhile) ends the drag.
+        if let Some(Drag::Move { index, .. } | Drag::Resize { index, .. }) = &self.drag
+            && *index >= view.segments.len()
+        {
+            self.drag = None;
+            self.draft = None;
+        }
         // The drag in progress.
         if let (Some(drag), Some(p)) = (self.drag.clone(), response.interact_pointer_pos())
             && response.dragged()

@@ -1,6 +1,7 @@
-//! The frame worker: a thread that decodes, transforms and composites the frame the viewer asks
-//! for (the newest request wins while scrubbing), computes the whole timeline's transformed
-//! curves for the curves panel, and decodes the thumbnail strip — so the UI never waits.
+//! The frame workers: a thread that decodes, transforms and composites the frame the viewer asks
+//! for (the newest request wins while scrubbing), one that computes the whole timeline's
+//! transformed curves for the curves panel, and one that decodes the thumbnail strip — so the UI
+//! never waits.
 
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, Sender, channel};
@@ -49,14 +50,11 @@ pub enum Reply {
     Error(String),
 }
 
-enum Request {
-    Frame(usize, Vec<Segment>),
-    Curves(u64, Vec<Segment>),
-}
-
-/// The UI's handle on the worker thread.
+/// The UI's handle on the worker threads: one for frames, one for the curves (a long clip's
+/// curves never hold up the frame on screen).
 pub struct Worker {
-    requests: Sender<Request>,
+    frames: Sender<(usize, Vec<Segment>)>,
+    curves: Sender<(u64, Vec<Segment>)>,
     replies: Receiver<Reply>,
     pending_frames: usize,
     pending_curves: usize,
@@ -66,14 +64,25 @@ impl Worker {
     /// Starts a worker for `project` saved (or to be saved) at `path`; `ctx` is repainted when a
     /// reply arrives.
     pub fn start(project: &Project, path: &Path, ctx: &egui::Context) -> Worker {
-        let (requests, inbox) = channel();
+        let (frames, frame_inbox) = channel();
+        let (curves, curves_inbox) = channel();
         let (outbox, replies) = channel();
+        let send = {
+            let repaint = ctx.clone();
+            move |reply: Reply| {
+                let _ = outbox.send(reply);
+                repaint.request_repaint();
+            }
+        };
+        {
+            let (project, path, send) = (project.clone(), path.to_path_buf(), send.clone());
+            std::thread::spawn(move || serve_frames(project, path, frame_inbox, send));
+        }
         let project = project.clone();
-        let path = path.to_path_buf();
-        let repaint = ctx.clone();
-        std::thread::spawn(move || run(project, path, inbox, outbox, repaint));
+        std::thread::spawn(move || serve_curves(project, curves_inbox, send));
         Worker {
-            requests,
+            frames,
+            curves,
             replies,
             pending_frames: 0,
             pending_curves: 0,
@@ -82,22 +91,14 @@ impl Worker {
 
     /// Asks for frame `n` under `segments`.
     pub fn request_frame(&mut self, n: usize, segments: &[Segment]) {
-        if self
-            .requests
-            .send(Request::Frame(n, segments.to_vec()))
-            .is_ok()
-        {
+        if self.frames.send((n, segments.to_vec())).is_ok() {
             self.pending_frames += 1;
         }
     }
 
     /// Asks for the output curves of timeline revision `revision`.
     pub fn request_curves(&mut self, revision: u64, segments: &[Segment]) {
-        if self
-            .requests
-            .send(Request::Curves(revision, segments.to_vec()))
-            .is_ok()
-        {
+        if self.curves.send((revision, segments.to_vec())).is_ok() {
             self.pending_curves += 1;
         }
     }
@@ -125,17 +126,13 @@ impl Worker {
     }
 }
 
-fn run(
+/// The frame thread: answers the newest frame request (older ones are skipped).
+fn serve_frames(
     project: Project,
     path: PathBuf,
-    inbox: Receiver<Request>,
-    outbox: Sender<Reply>,
-    repaint: egui::Context,
+    inbox: Receiver<(usize, Vec<Segment>)>,
+    send: impl Fn(Reply),
 ) {
-    let send = |reply: Reply| {
-        let _ = outbox.send(reply);
-        repaint.request_repaint();
-    };
     let models = ModelSet::bundled();
     // Why frames cannot be shown, when they cannot.
     let mut broken = None;
@@ -170,75 +167,77 @@ fn run(
     }
     let mut project = project;
     while let Ok(first) = inbox.recv() {
-        // Only the newest frame request matters; every curves request is answered (the newest).
-        let mut frame = None;
-        let mut curves = None;
-        for request in std::iter::once(first).chain(inbox.try_iter()) {
-            match request {
-                Request::Frame(n, s) => {
-                    if frame.replace((n, s)).is_some() {
-                        send(Reply::Skipped);
-                    }
-                }
-                Request::Curves(rev, s) => {
-                    if curves.replace((rev, s)).is_some() {
-                        send(Reply::CurvesSkipped);
-                    }
-                }
+        let mut newest = first;
+        for later in inbox.try_iter() {
+            send(Reply::Skipped);
+            newest = later;
+        }
+        let (n, segments) = newest;
+        let started = Instant::now();
+        let reply = match (&mut preview, &mut plain) {
+            (Some(p), _) => {
+                project.segments = segments;
+                p.frame(&project, models, n).map(|f| Shown {
+                    index: n,
+                    source: color_image(&f.source),
+                    result: Some(color_image(&f.result)),
+                    edited: f.edited,
+                    tracked_mesh: f.tracked_mesh,
+                    target_mesh: f.target_mesh,
+                    latency_ms: started.elapsed().as_secs_f64() * 1e3,
+                })
+            }
+            (None, Some(reader)) => reader
+                .frame(n)
+                .map(|f| Shown {
+                    index: n,
+                    source: color_image(&f.image),
+                    result: None,
+                    edited: false,
+                    tracked_mesh: None,
+                    target_mesh: None,
+                    latency_ms: started.elapsed().as_secs_f64() * 1e3,
+                })
+                .map_err(anyhow::Error::from),
+            (None, None) => Err(anyhow::anyhow!(
+                "{}",
+                broken.as_deref().unwrap_or("the video cannot be read")
+            )),
+        };
+        match reply {
+            Ok(shown) => send(Reply::Frame(Box::new(shown))),
+            Err(e) => {
+                send(Reply::Skipped);
+                send(Reply::Error(if broken.is_some() {
+                    format!("{e:#}")
+                } else {
+                    format!("frame {n}: {e:#}")
+                }));
             }
         }
-        if let Some((n, segments)) = frame {
-            let started = Instant::now();
-            let reply = match (&mut preview, &mut plain) {
-                (Some(p), _) => {
-                    project.segments = segments;
-                    p.frame(&project, models, n).map(|f| Shown {
-                        index: n,
-                        source: color_image(&f.source),
-                        result: Some(color_image(&f.result)),
-                        edited: f.edited,
-                        tracked_mesh: f.tracked_mesh,
-                        target_mesh: f.target_mesh,
-                        latency_ms: started.elapsed().as_secs_f64() * 1e3,
-                    })
-                }
-                (None, Some(reader)) => reader
-                    .frame(n)
-                    .map(|f| Shown {
-                        index: n,
-                        source: color_image(&f.image),
-                        result: None,
-                        edited: false,
-                        tracked_mesh: None,
-                        target_mesh: None,
-                        latency_ms: started.elapsed().as_secs_f64() * 1e3,
-                    })
-                    .map_err(anyhow::Error::from),
-                (None, None) => Err(anyhow::anyhow!(
-                    "{}",
-                    broken.as_deref().unwrap_or("the video cannot be read")
-                )),
-            };
-            match reply {
-                Ok(shown) => send(Reply::Frame(Box::new(shown))),
-                Err(e) => {
-                    send(Reply::Skipped);
-                    send(Reply::Error(if broken.is_some() {
-                        format!("{e:#}")
-                    } else {
-                        format!("frame {n}: {e:#}")
-                    }));
-                }
-            }
+    }
+}
+
+/// The curves thread: the whole timeline's output weights for the newest request.
+fn serve_curves(mut project: Project, inbox: Receiver<(u64, Vec<Segment>)>, send: impl Fn(Reply)) {
+    let models = ModelSet::bundled();
+    while let Ok(first) = inbox.recv() {
+        let mut newest = first;
+        for later in inbox.try_iter() {
+            send(Reply::CurvesSkipped);
+            newest = later;
         }
-        if let Some((revision, segments)) = curves {
-            project.segments = segments;
-            match moodshift::transform::transform(&project, models) {
-                Ok(c) => send(Reply::Curves(revision, c.frames)),
-                Err(e) => {
-                    send(Reply::Curves(revision, Vec::new()));
-                    send(Reply::Error(e.to_string()));
-                }
+        let (revision, segments) = newest;
+        if project.performance.is_none() {
+            send(Reply::Curves(revision, Vec::new()));
+            continue;
+        }
+        project.segments = segments;
+        match moodshift::transform::transform(&project, models) {
+            Ok(c) => send(Reply::Curves(revision, c.frames)),
+            Err(e) => {
+                send(Reply::Curves(revision, Vec::new()));
+                send(Reply::Error(e.to_string()));
             }
         }
     }
@@ -255,6 +254,7 @@ pub fn thumbnails(
     let (outbox, replies) = channel();
     let repaint = ctx.clone();
     std::thread::spawn(move || {
+        crate::jobs::lower_priority();
         let frames = match moodshift::media::Frames::open(&video) {
             Ok(f) => f,
             Err(e) => {

@@ -460,3 +460,39 @@ fn unsaved_edits_are_autosaved_and_recovered_after_a_crash() {
     assert!(h.state().document().unwrap().is_dirty());
     assert!(h.state().status().unwrap().0.contains("recovered"));
 }
+
+#[test]
+fn opening_another_file_with_unsaved_changes_asks_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = carphone_copy(dir.path());
+    let other = dir.path().join("other.ron");
+    std::fs::copy(&path, &other).unwrap();
+    let mut h = harness(&path, dir.path());
+    settle(&mut h);
+    h.state_mut().playhead = 5;
+    h.key_press(Key::I);
+    h.step();
+    h.state_mut().playhead = 40;
+    h.key_press(Key::O);
+    h.step();
+    assert_eq!(segments(&h).len(), 1);
+    let ctx = h.ctx.clone();
+    h.state_mut().open(&ctx, &other);
+    h.step();
+    h.step();
+    h.get_by_label("Cancel").click();
+    h.step();
+    assert_eq!(h.state().document().unwrap().name(), "carphone.ron");
+    h.state_mut().open(&ctx, &other);
+    h.step();
+    h.step();
+    h.get_by_label("Save and open").click();
+    h.step();
+    settle(&mut h);
+    assert_eq!(h.state().document().unwrap().name(), "other.ron");
+    assert_eq!(
+        Project::load(&path).unwrap().segments.len(),
+        1,
+        "saved before opening"
+    );
+}
