@@ -43,13 +43,15 @@ const PALETTE: [egui::Color32; 8] = [
 
 impl CurvesPanel {
     /// Shows the curves of `project` (tracked) and `output` (one entry per frame, empty where no
-    /// face; none while being computed); returns a frame to seek to when clicked.
+    /// face; none while being computed) over the `visible` frames `[first, end)` (the
+    /// timeline's); returns a frame to seek to when clicked.
     pub fn ui(
         &mut self,
         ui: &mut egui::Ui,
         project: &Project,
         output: Option<&[Vec<f32>]>,
         playhead: usize,
+        visible: (f32, f32),
     ) -> Option<usize> {
         let mut seek = None;
         ui.horizontal(|ui| {
@@ -85,8 +87,9 @@ impl CurvesPanel {
         response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, "Curves"));
         let rect = response.rect.shrink2(egui::vec2(4.0, 6.0));
         painter.rect_filled(response.rect, 2.0, ui.visuals().extreme_bg_color);
-        let n = perf.frames.len().max(2);
-        let x_of = |i: usize| rect.left() + i as f32 / (n - 1) as f32 * rect.width();
+        let (first, end) = visible;
+        let per_point = (end - first).max(1.0) / rect.width();
+        let x_of = |i: usize| rect.left() + (i as f32 + 0.5 - first) / per_point;
         let y_of = |v: f32| rect.bottom() - v.clamp(0.0, 1.0) * rect.height();
         let grid = egui::Stroke::new(0.5, ui.visuals().weak_text_color());
         for v in [0.0, 0.5, 1.0] {
@@ -98,6 +101,7 @@ impl CurvesPanel {
                 grid,
             );
         }
+        let plot = painter.with_clip_rect(rect.expand2(egui::vec2(0.0, 3.0)));
         for (slot, &k) in self.shown.iter().enumerate() {
             let colour = PALETTE[slot % PALETTE.len()];
             let tracked = polyline(
@@ -106,7 +110,7 @@ impl CurvesPanel {
                 &y_of,
             );
             for line in tracked {
-                painter.add(egui::Shape::line(
+                plot.add(egui::Shape::line(
                     line,
                     egui::Stroke::new(1.0, colour.gamma_multiply(0.6)),
                 ));
@@ -114,22 +118,24 @@ impl CurvesPanel {
             if let Some(out) = output {
                 let lines = polyline(out.iter().map(|w| w.get(k).copied()), &x_of, &y_of);
                 for line in lines {
-                    painter.add(egui::Shape::line(line, egui::Stroke::new(2.5, colour)));
+                    plot.add(egui::Shape::line(line, egui::Stroke::new(2.5, colour)));
                 }
             }
         }
         let x = x_of(playhead);
-        painter.line_segment(
-            [
-                egui::pos2(x, response.rect.top()),
-                egui::pos2(x, response.rect.bottom()),
-            ],
-            egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 70, 70)),
-        );
+        if rect.x_range().contains(x) {
+            painter.line_segment(
+                [
+                    egui::pos2(x, response.rect.top()),
+                    egui::pos2(x, response.rect.bottom()),
+                ],
+                egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 70, 70)),
+            );
+        }
         if (response.clicked() || response.dragged())
             && let Some(p) = response.interact_pointer_pos()
         {
-            let f = ((p.x - rect.left()) / rect.width() * (n - 1) as f32).round();
+            let f = (first + (p.x - rect.left()) * per_point).floor();
             seek = Some((f.max(0.0) as usize).min(perf.frames.len().saturating_sub(1)));
         }
         seek

@@ -122,6 +122,8 @@ pub struct Editor {
     close_prompt: bool,
     /// A file to open once the user has decided about the unsaved changes.
     pending_open: Option<PathBuf>,
+    /// The playhead position the timeline last scrolled to.
+    followed: Option<usize>,
     allow_close: bool,
     playing: Option<Playback>,
     mark_in: Option<usize>,
@@ -174,6 +176,7 @@ impl Editor {
             recovery_prompt: false,
             close_prompt: false,
             pending_open: None,
+            followed: None,
             allow_close: false,
             playing: None,
             mark_in: None,
@@ -210,6 +213,17 @@ impl Editor {
             .iter()
             .filter_map(|n| moodshift::face::rig::ARKIT.iter().position(|a| a == n))
             .collect();
+    }
+
+    /// The frames the timeline and the curves show, `[first, end)`.
+    pub fn visible_frames(&self) -> (f32, f32) {
+        self.timeline
+            .visible(self.doc.as_ref().map_or(0, Document::frames))
+    }
+
+    /// Thumbnails decoded so far.
+    pub fn thumbnail_count(&self) -> usize {
+        self.thumbnails.len()
     }
 
     /// Whether a job (tracking, an export) is running.
@@ -294,9 +308,8 @@ impl Editor {
         self.doc = Some(doc);
         self.restart_worker(ctx);
         let doc = self.doc.as_ref().expect("just set");
-        let video = doc.project.source_path(&doc.path);
         let step = (doc.frames() / 60).max(1);
-        self.thumbs = Some(thumbnails(video, step, 72, ctx));
+        self.thumbs = Some(thumbnails(&doc.project, &doc.path, step, 72, ctx));
     }
 
     fn restart_worker(&mut self, ctx: &egui::Context) {
@@ -814,6 +827,12 @@ impl Editor {
         self.advance_playback(&ctx);
         self.handle_close(&ctx);
         self.autosave();
+        // The timeline (and the curves with it) keeps the moving playhead in view.
+        if self.followed != Some(self.playhead) {
+            let frames = self.doc.as_ref().map_or(0, Document::frames);
+            self.timeline.follow(self.playhead, frames);
+            self.followed = Some(self.playhead);
+        }
 
         self.menu_bar(ui);
         self.status_bar(ui);
@@ -1062,6 +1081,7 @@ impl Editor {
                     &doc.project,
                     self.output_curves.as_deref(),
                     self.playhead,
+                    self.timeline.visible(doc.frames()),
                 );
             });
         if let Some(f) = seek {

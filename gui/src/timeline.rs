@@ -95,6 +95,24 @@ pub fn height() -> f32 {
 }
 
 impl Timeline {
+    /// The frames the timeline shows now, `[first, end)` of a video of `frames` frames (the
+    /// curves panel shows the same stretch).
+    pub fn visible(&self, frames: usize) -> (f32, f32) {
+        let frames = frames.max(1) as f32;
+        let span = frames / self.zoom.max(1.0);
+        let first = self.scroll.clamp(0.0, (frames - span).max(0.0));
+        (first, first + span)
+    }
+
+    /// Scrolls so that `frame` is in view (a page at a time, as editors do while playing).
+    pub fn follow(&mut self, frame: usize, frames: usize) {
+        let (first, end) = self.visible(frames);
+        let f = frame as f32;
+        if f < first || f >= end {
+            self.scroll = f - (end - first) * 0.1;
+        }
+    }
+
     /// Whether a drag is in progress (its result is not committed yet).
     pub fn is_dragging(&self) -> bool {
         self.drag.is_some()

@@ -243,19 +243,23 @@ fn serve_curves(mut project: Project, inbox: Receiver<(u64, Vec<Segment>)>, send
     }
 }
 
-/// Thumbnails of every `step`-th frame, `height` pixels high, decoded in one sequential pass
-/// on a thread of their own; each arrives as a [`Reply::Thumbnail`] on the returned channel.
+/// Thumbnails of every `step`-th frame of the project's video (once it is checked to be the
+/// project's), `height` pixels high, decoded in one sequential pass on a thread of their own;
+/// each arrives as a [`Reply::Thumbnail`] on the returned channel.
 pub fn thumbnails(
-    video: PathBuf,
+    project: &Project,
+    path: &Path,
     step: usize,
     height: u32,
     ctx: &egui::Context,
 ) -> Receiver<Reply> {
+    let (project, path) = (project.clone(), path.to_path_buf());
     let (outbox, replies) = channel();
     let repaint = ctx.clone();
     std::thread::spawn(move || {
         crate::jobs::lower_priority();
-        let frames = match moodshift::media::Frames::open(&video) {
+        let video = project.verify_source(&path).map_err(anyhow::Error::from);
+        let frames = match video.and_then(|v| Ok(moodshift::media::Frames::open(&v)?)) {
             Ok(f) => f,
             Err(e) => {
                 let _ = outbox.send(Reply::Error(e.to_string()));

@@ -496,3 +496,76 @@ fn opening_another_file_with_unsaved_changes_asks_first() {
         "saved before opening"
     );
 }
+
+#[test]
+fn the_zoomed_timeline_follows_the_playhead_and_the_curves_show_the_same_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = carphone_copy(dir.path());
+    let mut h = harness(&path, dir.path());
+    settle(&mut h);
+    // Ctrl + wheel over the timeline zooms in around the pointer.
+    let (rect, y) = lane(&h);
+    h.hover_at(egui::pos2(rect.left() + 10.0, y));
+    h.step();
+    h.event_modifiers(
+        egui::Event::MouseWheel {
+            unit: egui::MouseWheelUnit::Line,
+            delta: egui::vec2(0.0, 6.0),
+            phase: egui::TouchPhase::Move,
+            source: egui::MouseWheelSource::Wheel,
+            modifiers: Modifiers::COMMAND,
+        },
+        Modifiers::COMMAND,
+    );
+    for _ in 0..10 {
+        h.step();
+    }
+    let (first, end) = h.state().visible_frames();
+    assert!(end - first < 100.0, "zoomed in: {first}–{end}");
+    // Stepping the playhead past the visible end scrolls the timeline to it.
+    h.state_mut().playhead = 110;
+    h.step();
+    h.step();
+    let (first, end) = h.state().visible_frames();
+    assert!((first..end).contains(&110.5), "{first}–{end}");
+    // A click on the curves at their left edge seeks to the first visible frame.
+    let curves = h.get_by_label("Curves").rect();
+    let (first, _) = h.state().visible_frames();
+    h.get_by_label("Curves").hover();
+    h.step();
+    h.drag_at(egui::pos2(curves.left() + 5.0, curves.center().y));
+    h.step();
+    h.drop_at(egui::pos2(curves.left() + 5.0, curves.center().y));
+    h.step();
+    assert!(
+        h.state().playhead.abs_diff(first as usize) <= 1,
+        "{} vs {first}",
+        h.state().playhead
+    );
+}
+
+#[test]
+fn a_project_whose_video_changed_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("clip.mp4");
+    std::fs::copy(moodshift::samples::carphone(), &video).unwrap();
+    let original = moodshift::samples::carphone_project();
+    let mut p = Project::load(&original).unwrap();
+    p.source.path = video.clone();
+    let path = dir.path().join("clip.ron");
+    p.save(&path).unwrap();
+    // Replace the video by another one of the same name.
+    std::fs::copy(moodshift::samples::demo_clip(), &video).unwrap();
+    let mut h = harness(&path, dir.path());
+    settle(&mut h);
+    let (message, error) = h.state().status().unwrap();
+    assert!(
+        error && message.contains("is not the video this project was made from"),
+        "{message}"
+    );
+    assert_eq!(
+        h.state().viewer.shown_index(),
+        None,
+        "nothing from the wrong video is shown"
+    );
+}
