@@ -26,3 +26,20 @@ pub fn carphone() -> PathBuf {
 pub fn carphone_project() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("projects/carphone.ron")
 }
+
+/// Saves a copy of the carphone example project into `dir` (as `carphone.ron`, its video path
+/// made absolute so that the copy still finds the sample) and returns its path: a tracked
+/// project for tests and examples to edit freely.
+pub fn copy_carphone_project(
+    dir: &std::path::Path,
+) -> Result<PathBuf, crate::project::ProjectError> {
+    let original = carphone_project();
+    let mut p = crate::project::Project::load(&original)?;
+    p.source.path = p
+        .source_path(&original)
+        .canonicalize()
+        .unwrap_or(p.source.path);
+    let path = dir.join("carphone.ron");
+    p.save(&path)?;
+    Ok(path)
+}

@@ -154,20 +154,11 @@ fn pixels_outside_the_blend_region_and_frames_outside_segments_or_without_a_face
     }
 }
 
-/// The tracked carphone example project, saved into `dir` with its video path made absolute.
-fn carphone_copy(dir: &Path) -> (PathBuf, Project) {
-    let original = moodshift::samples::carphone_project();
-    let mut p = Project::load(&original).unwrap();
-    p.source.path = p.source_path(&original).canonicalize().unwrap();
-    let path = dir.join("carphone.ron");
-    p.save(&path).unwrap();
-    (path, p)
-}
-
 #[test]
 fn preview_of_a_frame_is_the_exported_frame() {
     let dir = tempfile::tempdir().unwrap();
-    let (path, mut project) = carphone_copy(dir.path());
+    let path = moodshift::samples::copy_carphone_project(dir.path()).unwrap();
+    let mut project = Project::load(&path).unwrap();
     project
         .segments
         .push(Segment::new(10, 50, "happy").from_source("neutral"));

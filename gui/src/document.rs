@@ -270,19 +270,10 @@ pub fn has_recovery(project: &Path) -> bool {
 mod tests {
     use super::*;
 
-    fn carphone_copy(dir: &Path) -> PathBuf {
-        let original = moodshift::samples::carphone_project();
-        let mut p = Project::load(&original).unwrap();
-        p.source.path = p.source_path(&original).canonicalize().unwrap();
-        let path = dir.join("carphone.ron");
-        p.save(&path).unwrap();
-        path
-    }
-
     #[test]
     fn edits_undo_coalesce_autosave_and_recover() {
         let dir = tempfile::tempdir().unwrap();
-        let path = carphone_copy(dir.path());
+        let path = moodshift::samples::copy_carphone_project(dir.path()).unwrap();
         let mut doc = Document::open(&path).unwrap();
         assert!(!doc.is_dirty());
         doc.edit("add", vec![Segment::new(10, 40, "happy")])

@@ -10,14 +10,8 @@ use egui_kittest::kittest::Queryable;
 use moodshift::project::Project;
 use moodshift_gui::Editor;
 
-/// The tracked carphone project saved into `dir` (its video path made absolute).
 fn carphone_copy(dir: &Path) -> PathBuf {
-    let original = moodshift::samples::carphone_project();
-    let mut p = Project::load(&original).unwrap();
-    p.source.path = p.source_path(&original).canonicalize().unwrap();
-    let path = dir.join("carphone.ron");
-    p.save(&path).unwrap();
-    path
+    moodshift::samples::copy_carphone_project(dir).unwrap()
 }
 
 fn harness(path: &Path, config: &Path) -> Harness<'static, Editor> {

@@ -10,10 +10,8 @@ use anyhow::Context;
 use image::RgbImage;
 
 use crate::appearance::clip::{AppearanceSettings, ProjectRenderer};
-use crate::composite::{FaceAppearance, FaceCompositor};
-use crate::export::video::AppearanceKind;
-use crate::face::Template;
-use crate::face::rig::Rig;
+use crate::composite::FaceCompositor;
+use crate::export::video::{AppearanceKind, compositor_for};
 use crate::fit::{FrameFit, Presence};
 use crate::mapping::{Expression, ModelSet};
 use crate::media::FrameReader;
@@ -66,19 +64,7 @@ impl Preview {
             .as_ref()
             .context("the project has no tracking yet; track it first")?;
         let renderer = ProjectRenderer::new(project, project_path, &AppearanceSettings::default())?;
-        let template = Template::bundled();
-        let rig = Rig::for_subject(&template, &perf.identity);
-        let appearance = match kind {
-            AppearanceKind::Warp => FaceAppearance::Warp,
-            AppearanceKind::Albedo => FaceAppearance::Albedo(renderer.appearance.albedo.clone()),
-        };
-        let compositor = FaceCompositor::new(
-            template,
-            rig,
-            perf.camera,
-            renderer.appearance.lighting,
-            appearance,
-        );
+        let compositor = compositor_for(perf, &renderer, kind);
         let video = project.verify_source(project_path)?;
         Ok(Preview {
             reader: FrameReader::open(&video)?,

@@ -16,7 +16,7 @@ use crate::fit::{Pose, Presence};
 use crate::mapping::ModelSet;
 use crate::media::pipeline::{Edit, FrameProcessor, Progress, TranscodeOptions, TranscodeReport};
 use crate::media::{EncodeSettings, VideoFrame, transcode};
-use crate::project::Project;
+use crate::project::{Performance, Project};
 
 /// Which appearance model re-renders the face.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -57,19 +57,7 @@ impl ExpressionEdit {
             .transformed
             .as_ref()
             .context("the project's transformation has not been computed")?;
-        let template = Template::bundled();
-        let rig = Rig::for_subject(&template, &perf.identity);
-        let appearance = match kind {
-            AppearanceKind::Warp => FaceAppearance::Warp,
-            AppearanceKind::Albedo => FaceAppearance::Albedo(renderer.appearance.albedo.clone()),
-        };
-        let compositor = FaceCompositor::new(
-            template,
-            rig,
-            perf.camera,
-            renderer.appearance.lighting,
-            appearance,
-        );
+        let compositor = compositor_for(perf, renderer, kind);
         let frames = perf
             .frames
             .iter()
@@ -120,6 +108,28 @@ impl FrameProcessor for ExpressionEdit {
             None => Edit::Unchanged,
         })
     }
+}
+
+/// The compositor of a tracked performance: the rig adapted to its identity, its camera, the
+/// clip's lighting and the chosen appearance.
+pub fn compositor_for(
+    perf: &Performance,
+    renderer: &ProjectRenderer,
+    kind: AppearanceKind,
+) -> FaceCompositor {
+    let template = Template::bundled();
+    let rig = Rig::for_subject(&template, &perf.identity);
+    let appearance = match kind {
+        AppearanceKind::Warp => FaceAppearance::Warp,
+        AppearanceKind::Albedo => FaceAppearance::Albedo(renderer.appearance.albedo.clone()),
+    };
+    FaceCompositor::new(
+        template,
+        rig,
+        perf.camera,
+        renderer.appearance.lighting,
+        appearance,
+    )
 }
 
 /// Options of [`export_project`].
