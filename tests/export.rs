@@ -189,6 +189,14 @@ fn preview_of_a_frame_is_the_exported_frame() {
         assert!(frame.result == expected, "frame {n}: composite differs");
         assert!(frame.target_mesh.is_some() && frame.tracked_mesh.is_some());
     }
+    // Frames seen before come from the cache, identical to a fresh decode.
+    for n in [10, 75, 10] {
+        let again = preview.frame(&project, models, n).unwrap();
+        assert!(
+            again.source == reader.frame(n).unwrap().image,
+            "frame {n} from the cache"
+        );
+    }
     // The preview follows an edit of the timeline without reopening.
     project.segments[0].intensity = 0.0;
     let frame = preview.frame(&project, models, 30).unwrap();

@@ -3,7 +3,7 @@
 //! from the timeline as it is now — saved or not — and composite it. The result is the frame
 //! `moodshift export` writes for the same timeline.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 use std::path::Path;
 
 use anyhow::Context;
@@ -17,6 +17,9 @@ use crate::mapping::{Expression, ModelSet};
 use crate::media::FrameReader;
 use crate::project::{Project, Segment};
 use crate::transform::{Transformer, present_weights, segment_source};
+
+/// Memory for recently decoded frames (about 45 frames of 1280×720).
+pub const CACHE_BYTES: usize = 128 << 20;
 
 /// One previewed frame.
 #[derive(Clone, Debug)]
@@ -47,6 +50,10 @@ pub struct Preview {
     present: Vec<Vec<f32>>,
     /// Detected source expressions of `auto` segments, by (start, end).
     detected: HashMap<(usize, usize), Option<Expression>>,
+    /// Recently decoded frames, newest last (scrubbing back and forth decodes each once).
+    cache: VecDeque<(usize, RgbImage)>,
+    /// How many frames the cache keeps.
+    cache_frames: usize,
     /// Estimating the clip's lighting and albedo when opening, ms.
     pub appearance_ms: f64,
 }
@@ -73,8 +80,20 @@ impl Preview {
             frames: perf.frames.clone(),
             present: present_weights(project),
             detected: HashMap::new(),
+            cache: VecDeque::new(),
+            cache_frames: (CACHE_BYTES
+                / (3 * project.video.width as usize * project.video.height as usize).max(1))
+            .clamp(1, 256),
             appearance_ms: renderer.estimate_ms,
         })
+    }
+
+    /// Sets how many recently decoded frames are kept (0: none; benchmarks of the decode).
+    pub fn set_cache_frames(&mut self, frames: usize) {
+        self.cache_frames = frames;
+        while self.cache.len() > frames {
+            self.cache.pop_front();
+        }
     }
 
     /// Frames of the video.
@@ -82,9 +101,21 @@ impl Preview {
         self.frames.len()
     }
 
-    /// Decodes frame `n` alone (no edit).
+    /// Frame `n` as decoded (no edit), from the cache of recent frames when it is there.
     pub fn source(&mut self, n: usize) -> anyhow::Result<RgbImage> {
-        Ok(self.reader.frame(n)?.image)
+        if let Some(k) = self.cache.iter().position(|(i, _)| *i == n) {
+            let hit = self.cache.remove(k).expect("found");
+            self.cache.push_back((n, hit.1.clone()));
+            return Ok(hit.1);
+        }
+        let image = self.reader.frame(n)?.image;
+        if self.cache_frames > 0 {
+            if self.cache.len() >= self.cache_frames {
+                self.cache.pop_front();
+            }
+            self.cache.push_back((n, image.clone()));
+        }
+        Ok(image)
     }
 
     /// The output weights of frame `n` under `project`'s timeline: the transformed ones inside
