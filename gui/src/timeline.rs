@@ -329,6 +329,27 @@ impl Timeline {
             );
             let colour = expression_colour(&s.expression);
             lane_painter.rect_filled(r, 4.0, colour.gamma_multiply(0.85));
+            // Ease-in / ease-out: the corner above the ramp is shaded, so the bar's top edge
+            // traces the envelope.
+            let shade = egui::Color32::from_black_alpha(110);
+            let (xi, xo) = (
+                x_of((s.start + s.ease_in) as f32),
+                x_of(s.end.saturating_sub(s.ease_out) as f32),
+            );
+            if s.ease_in > 0 {
+                lane_painter.add(egui::Shape::convex_polygon(
+                    vec![r.left_top(), egui::pos2(xi, r.top()), r.left_bottom()],
+                    shade,
+                    egui::Stroke::NONE,
+                ));
+            }
+            if s.ease_out > 0 {
+                lane_painter.add(egui::Shape::convex_polygon(
+                    vec![egui::pos2(xo, r.top()), r.right_top(), r.right_bottom()],
+                    shade,
+                    egui::Stroke::NONE,
+                ));
+            }
             if view.selected == Some(i) {
                 lane_painter.rect_stroke(
                     r,
