@@ -559,8 +559,7 @@ impl Editor {
                         }
                     }
                     Reply::Error(message) => self.status = Some((message, true)),
-                    Reply::Ready(_) | Reply::Skipped | Reply::CurvesSkipped => {}
-                    Reply::Thumbnail(..) => {}
+                    Reply::Skipped | Reply::CurvesSkipped | Reply::Thumbnail(..) => {}
                 }
             }
         }
@@ -1039,9 +1038,6 @@ impl Editor {
 
     fn timeline_panel(&mut self, ui: &mut egui::Ui) {
         let Some(doc) = self.doc.as_ref() else { return };
-        let segments = doc.project.segments.clone();
-        let times = doc.project.video.frame_times.clone();
-        let (frames, fps) = (doc.frames(), doc.fps());
         let mut events = Vec::new();
         egui::Panel::bottom("timeline")
             .exact_size(crate::timeline::height() + 12.0)
@@ -1049,11 +1045,11 @@ impl Editor {
                 events = self.timeline.ui(
                     ui,
                     &TimelineView {
-                        frames,
-                        fps,
-                        times: &times,
+                        frames: doc.frames(),
+                        fps: doc.fps(),
+                        times: &doc.project.video.frame_times,
                         playhead: self.playhead,
-                        segments: &segments,
+                        segments: &doc.project.segments,
                         selected: self.selected,
                         thumbnails: &self.thumbnails,
                         new_expression: &self.new_expression,

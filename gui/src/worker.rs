@@ -40,8 +40,6 @@ pub enum Reply {
     Curves(u64, Vec<Vec<f32>>),
     /// A thumbnail of one frame.
     Thumbnail(usize, egui::ColorImage),
-    /// The preview could be opened (appearance estimated, ms).
-    Ready(f64),
     /// A frame request overtaken by a newer one (not answered).
     Skipped,
     /// A curves request overtaken by a newer one.
@@ -144,10 +142,7 @@ fn serve_frames(
     });
     if has_face {
         match Preview::open(&project, &path, AppearanceKind::Warp) {
-            Ok(p) => {
-                send(Reply::Ready(p.appearance_ms));
-                preview = Some(p);
-            }
+            Ok(p) => preview = Some(p),
             Err(e) => broken = Some(format!("{e:#}")),
         }
     }
