@@ -14,6 +14,24 @@ use moodshift::face::rig::{self, ARKIT};
 use moodshift::fit::{FitSettings, fit_clip};
 use moodshift::track::{self, TrackerSettings};
 
+/// The shapes an expression edit relies on, reported on every clip (docs/RIG.md).
+const MAIN_SHAPES: [&str; 14] = [
+    "mouthSmileLeft",
+    "mouthSmileRight",
+    "mouthFrownLeft",
+    "mouthUpperUpLeft",
+    "mouthStretchLeft",
+    "mouthPressLeft",
+    "jawOpen",
+    "browDownLeft",
+    "browInnerUp",
+    "browOuterUpLeft",
+    "eyeBlinkLeft",
+    "eyeSquintLeft",
+    "eyeWideLeft",
+    "mouthPucker",
+];
+
 fn pearson(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len() as f64;
     let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
@@ -98,6 +116,19 @@ fn main() -> anyhow::Result<()> {
             r.iter().map(|x| x.1).sum::<f64>() / 10.0,
             listed.join(", ")
         );
+        let main_r: Vec<String> = MAIN_SHAPES
+            .iter()
+            .map(|n| {
+                let (a, b) = (&ours[k(n)], &theirs[k(n)]);
+                // A curve the network never moves has no meaningful correlation.
+                if std_dev(b) < 0.02 {
+                    format!("{n} –")
+                } else {
+                    format!("{n} {:.2}", pearson(a, b))
+                }
+            })
+            .collect();
+        println!("  correlation, main shapes: {}", main_r.join(", "));
     }
     Ok(())
 }

@@ -72,8 +72,16 @@ enum Command {
         #[command(flatten)]
         encode: EncodeArgs,
     },
-    /// Check the generated blendshape rig with MediaPipe's blendshape network.
+    /// Check the blendshape rig with MediaPipe's blendshape network: on the canonical face, or
+    /// composited into a photo (`--image`) and read back from the re-tracked result.
     Rig {
+        /// Composite each main shape at weight 1 into the face of this image, re-track the
+        /// result and report the network's reading before and after (docs/RIG.md).
+        #[arg(long, conflicts_with_all = ["table", "sheet"])]
+        image: Option<PathBuf>,
+        /// With --image: write the composited images side by side (untouched first) as PNG.
+        #[arg(long, requires = "image")]
+        composites: Option<PathBuf>,
         /// Also print the full response table (every output's rise for every shape) as Markdown.
         #[arg(long)]
         table: bool,
@@ -400,10 +408,17 @@ fn run(command: Command) -> anyhow::Result<()> {
             encode,
         } => run_landmarks(&input, &output, model, face, &encode),
         Command::Rig {
+            image: Some(image),
+            composites,
+            overwrite,
+            ..
+        } => run_rig_image(&image, composites.as_deref(), overwrite),
+        Command::Rig {
             table,
             sheet,
             mouth,
             overwrite,
+            ..
         } => {
             let framing = if mouth {
                 moodshift::face::sheet::Framing::Mouth
@@ -1087,6 +1102,45 @@ fn run_rig(
             let cells: Vec<String> = (0..51).map(|i| format!("{:+.2}", r.rise[i])).collect();
             println!("| {} | {} |", rig::ARKIT[r.shape], cells.join(" | "));
         }
+    }
+    Ok(())
+}
+
+fn run_rig_image(input: &Path, composites: Option<&Path>, overwrite: bool) -> anyhow::Result<()> {
+    use moodshift::export::still::{StillFace, round_trip};
+    use moodshift::face::blendshapes::BlendshapeNet;
+    let out = composites
+        .map(|p| moodshift::media::OutputFile::create(p, &[input], overwrite))
+        .transpose()?;
+    let image = image::open(input)
+        .with_context(|| format!("{}: not a readable image", input.display()))?
+        .to_rgb8();
+    let net = BlendshapeNet::load().map_err(anyhow::Error::msg)?;
+    let rig = moodshift::face::rig::Rig::canonical(&moodshift::face::Template::bundled());
+    let face =
+        StillFace::analyse(image, &net, &rig).with_context(|| input.display().to_string())?;
+    let rows = round_trip(&face, &rig, &net)?;
+    println!("| shape | network before | after (re-tracked) | rise |");
+    println!("|---|---|---|---|");
+    for r in &rows {
+        match r.after {
+            Some(a) => println!("| {} | {:.2} | {a:.2} | {:+.2} |", r.shape, r.before, a - r.before),
+            None => println!("| {} | {:.2} | face lost | – |", r.shape, r.before),
+        }
+    }
+    if let (Some(out), Some(path)) = (out, composites) {
+        let (w, h) = face.image().dimensions();
+        let mut sheet = image::RgbImage::new(w * (rows.len() as u32 + 1), h);
+        image::imageops::overlay(&mut sheet, face.image(), 0, 0);
+        for (i, r) in rows.iter().enumerate() {
+            image::imageops::overlay(&mut sheet, &r.image, i64::from(w) * (i as i64 + 1), 0);
+        }
+        sheet
+            .save_with_format(out.temp_path(), image::ImageFormat::Png)
+            .with_context(|| format!("writing {}", path.display()))?;
+        out.commit()?;
+        let names: Vec<&str> = rows.iter().map(|r| r.shape).collect();
+        println!("{}: untouched, then {}", path.display(), names.join(", "));
     }
     Ok(())
 }

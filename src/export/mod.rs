@@ -3,4 +3,5 @@
 
 pub mod curves;
 pub mod preview;
+pub mod still;
 pub mod video;

@@ -79,6 +79,38 @@ impl Deformer {
         Self::solve_scalar(&self.laplacian, fixed)
     }
 
+    /// Smooth displacements that pull vertices toward targets: minimises
+    /// `stiffness · ‖L D‖² + Σ wᵢ ‖pᵢ + Dᵢ − cᵢ‖²` over the displacements `D`, where
+    /// `targets[i]` is `Some((cᵢ, wᵢ))` or `None` (free). The soft counterpart of
+    /// [`Deformer::biharmonic`], for registering the template onto another surface.
+    pub fn soft_fit(
+        &self,
+        targets: &[Option<(Vector3<f64>, f64)>],
+        stiffness: f64,
+    ) -> Vec<Vector3<f64>> {
+        let n = self.positions.len();
+        let mut a = &self.bilaplacian * stiffness;
+        let mut b = DMatrix::<f64>::zeros(n, 3);
+        for (i, t) in targets.iter().enumerate().take(n) {
+            // A tiny ridge keeps vertices without targets (and the null space of L) determined.
+            a[(i, i)] += 1e-9;
+            if let Some((c, w)) = t {
+                a[(i, i)] += w;
+                let d = (c - self.positions[i]) * *w;
+                for axis in 0..3 {
+                    b[(i, axis)] = d[axis];
+                }
+            }
+        }
+        let x = match a.clone().cholesky() {
+            Some(ch) => ch.solve(&b),
+            None => a.lu().solve(&b).unwrap_or_else(|| DMatrix::zeros(n, 3)),
+        };
+        (0..n)
+            .map(|i| Vector3::new(x[(i, 0)], x[(i, 1)], x[(i, 2)]))
+            .collect()
+    }
+
     /// Biharmonic displacements: `handles` move as given, `anchors` stay, every vertex farther than
     /// `radius` cm from all handles stays, the rest follows smoothly.
     pub fn biharmonic(

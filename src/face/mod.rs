@@ -6,6 +6,7 @@ pub mod calibrated;
 pub mod canonical;
 pub mod check;
 pub mod deform;
+pub mod ict;
 pub mod identity;
 pub mod rig;
 pub mod sheet;

@@ -38,6 +38,25 @@ pub const NO_GEOMETRY: [&str; 9] = [
     "tongueOut",
 ];
 
+/// The shapes with geometry in [`ARKIT`] order, a left/right pair as one group (both indices).
+pub fn mirror_groups() -> Vec<Vec<usize>> {
+    let mut groups = Vec::new();
+    for (k, name) in ARKIT.iter().enumerate() {
+        if NO_GEOMETRY.contains(name) || name.ends_with("Right") {
+            continue;
+        }
+        let mut group = vec![k];
+        if let Some(right) = name
+            .strip_suffix("Left")
+            .and_then(|b| index(&format!("{b}Right")))
+        {
+            group.push(right);
+        }
+        groups.push(group);
+    }
+    groups
+}
+
 /// Index of a blendshape name in [`ARKIT`].
 pub fn index(name: &str) -> Option<usize> {
     ARKIT.iter().position(|n| *n == name)
@@ -52,6 +71,81 @@ pub struct Rig {
     pub deltas: Vec<Vec<[f32; 3]>>,
     /// The template's triangles, for the fold guard of [`Rig::shape`].
     pub triangles: Vec<[u32; 3]>,
+}
+
+/// The bundled rig: ICT-FaceKit's expressions on the canonical mesh (`assets/face/NOTICE`).
+pub const ICT_RIG: &[u8] = include_bytes!("../../assets/face/ict_rig.bin");
+
+/// Recorded sha256 of [`ICT_RIG`].
+pub const ICT_RIG_SHA256: &str = "08e226e7a1b489cdf2c58cf4b6f3e76f0152f52a056be3795afdb26de45339e3";
+
+/// Magic bytes of the rig file.
+const RIG_MAGIC: &[u8; 8] = b"MSRIG\x001\n";
+/// Centimetres per stored unit: deltas are i16 multiples of 2 µm (range ±6.5 cm).
+const RIG_QUANTUM: f32 = 2e-4;
+
+/// The rig file: `RIG_MAGIC`, u32 vertex count, u32 shape count, then per shape its name (u8
+/// length + UTF-8) and `vertices × 3` little-endian i16 in units of [`RIG_QUANTUM`] cm, in
+/// [`ARKIT`] order.
+pub fn encode_deltas(deltas: &[Vec<[f32; 3]>]) -> Result<Vec<u8>, String> {
+    if deltas.len() != ARKIT.len() {
+        return Err(format!("{} shapes, expected {}", deltas.len(), ARKIT.len()));
+    }
+    let vertices = deltas[0].len();
+    let mut out = RIG_MAGIC.to_vec();
+    out.extend((vertices as u32).to_le_bytes());
+    out.extend((deltas.len() as u32).to_le_bytes());
+    for (name, d) in ARKIT.iter().zip(deltas) {
+        if d.len() != vertices {
+            return Err(format!("{name}: {} vertices, expected {vertices}", d.len()));
+        }
+        out.push(name.len() as u8);
+        out.extend(name.as_bytes());
+        for c in d.iter().flatten() {
+            let q = (c / RIG_QUANTUM).round();
+            if !(f32::from(i16::MIN)..=f32::from(i16::MAX)).contains(&q) {
+                return Err(format!("{name}: a delta of {c} cm does not fit the file"));
+            }
+            out.extend((q as i16).to_le_bytes());
+        }
+    }
+    Ok(out)
+}
+
+/// Reads a rig file written by [`encode_deltas`]: 52 × vertices deltas in cm.
+pub fn decode_deltas(bytes: &[u8]) -> Result<Vec<Vec<[f32; 3]>>, String> {
+    let body = bytes
+        .strip_prefix(RIG_MAGIC.as_slice())
+        .ok_or("not a moodshift rig file")?;
+    let word = |at: usize| -> Result<usize, String> {
+        body.get(at..at + 4)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+            .ok_or_else(|| "rig file truncated".to_string())
+    };
+    let (vertices, count) = (word(0)?, word(4)?);
+    if count != ARKIT.len() {
+        return Err(format!("rig file holds {count} shapes, expected {}", ARKIT.len()));
+    }
+    let mut pos = 8;
+    let mut deltas = Vec::with_capacity(count);
+    for expected in ARKIT {
+        let len = *body.get(pos).ok_or("rig file truncated")? as usize;
+        let name = body.get(pos + 1..pos + 1 + len).ok_or("rig file truncated")?;
+        if name != expected.as_bytes() {
+            return Err(format!("rig file: expected shape {expected}"));
+        }
+        pos += 1 + len;
+        let data = body
+            .get(pos..pos + vertices * 6)
+            .ok_or("rig file truncated")?;
+        pos += vertices * 6;
+        let value = |i: usize| f32::from(i16::from_le_bytes([data[2 * i], data[2 * i + 1]])) * RIG_QUANTUM;
+        deltas.push((0..vertices).map(|v| [value(3 * v), value(3 * v + 1), value(3 * v + 2)]).collect());
+    }
+    if pos != body.len() {
+        return Err("rig file has trailing bytes".into());
+    }
+    Ok(deltas)
 }
 
 /// Smallest cosine between a triangle's normal and its neutral normal that [`Rig::shape`]
@@ -139,9 +233,43 @@ impl Rig {
         super::transfer::transfer(template, &Self::canonical(template), subject)
     }
 
-    /// Builds the rig on the canonical template, with the calibrated shapes of
-    /// `assets/face/calibrated_shapes.json` in place of their hand-built versions.
+    /// The rig on the canonical mesh: ICT-FaceKit's scanned expressions transferred onto it
+    /// (`assets/face/ict_rig.bin`, docs/RIG.md).
     pub fn canonical(template: &Template) -> Self {
+        let deltas = decode_deltas(ICT_RIG).expect("the bundled rig asset decodes");
+        Self::from_deltas(template, &deltas)
+    }
+
+    /// A rig from 52 × 468 mesh deltas on the template's mesh; the iris points of every shape
+    /// are rebuilt from its lid contours.
+    pub fn from_deltas(template: &Template, mesh_deltas: &[Vec<[f32; 3]>]) -> Self {
+        let mesh = &template.mesh.positions;
+        let neutral = with_irises(mesh);
+        let deltas = mesh_deltas
+            .iter()
+            .map(|d| {
+                let shape: Vec<[f32; 3]> = mesh
+                    .iter()
+                    .zip(d)
+                    .map(|(p, d)| [p[0] + d[0], p[1] + d[1], p[2] + d[2]])
+                    .collect();
+                with_irises(&shape)
+                    .iter()
+                    .zip(&neutral)
+                    .map(|(a, b)| [a[0] - b[0], a[1] - b[1], a[2] - b[2]])
+                    .collect()
+            })
+            .collect();
+        Rig {
+            neutral,
+            deltas,
+            triangles: template.triangles.clone(),
+        }
+    }
+
+    /// The rig generated by code (handles and biharmonic interpolation, with the calibrated
+    /// mouth shapes), kept for comparison with the scanned one.
+    pub fn generated(template: &Template) -> Self {
         let table = calibrated::table().expect("the bundled calibration table parses");
         Self::build(template, &table)
     }

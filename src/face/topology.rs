@@ -14,6 +14,16 @@ pub const INNER_LIP_LOWER: [usize; 11] = [78, 95, 88, 178, 87, 14, 317, 402, 318
 pub const OUTER_LIP_UPPER: [usize; 11] = [61, 185, 40, 39, 37, 0, 267, 269, 270, 409, 291];
 /// Lower outer lip contour, corner to corner.
 pub const OUTER_LIP_LOWER: [usize; 11] = [61, 146, 91, 181, 84, 17, 314, 405, 321, 375, 291];
+/// The upper lip's two middle rings (next to the outer and to the inner contour), corner to corner.
+pub const MIDDLE_LIP_UPPER: [[usize; 11]; 2] = [
+    [76, 184, 74, 73, 72, 11, 302, 303, 304, 408, 306],
+    [62, 183, 42, 41, 38, 12, 268, 271, 272, 407, 292],
+];
+/// The lower lip's two middle rings, corner to corner.
+pub const MIDDLE_LIP_LOWER: [[usize; 11]; 2] = [
+    [76, 77, 90, 180, 85, 16, 315, 404, 320, 307, 306],
+    [62, 96, 89, 179, 86, 15, 316, 403, 319, 325, 292],
+];
 /// The paper's four key lip vertices (Eq. 6): middle of the upper lip outer and inner, middle of
 /// the lower lip inner and outer.
 pub const LIP_KEY_VERTICES: [usize; 4] = [0, 13, 14, 17];

@@ -130,6 +130,21 @@ pub fn fit_clip_with_identity(
     settings: FitSettings,
     identity: Option<&[[f32; 3]]>,
 ) -> Option<ClipFit> {
+    let generic = Rig::canonical(template);
+    fit_clip_with_rig(template, &generic, frames, width, height, settings, identity)
+}
+
+/// [`fit_clip_with_identity`] with another generic rig than the bundled one (the rig's build
+/// step fits faces with the rig it is making).
+pub fn fit_clip_with_rig(
+    template: &Template,
+    generic: &Rig,
+    frames: &[Option<&[[f32; 3]]>],
+    width: u32,
+    height: u32,
+    settings: FitSettings,
+    identity: Option<&[[f32; 3]]>,
+) -> Option<ClipFit> {
     let seen: Vec<&[[f32; 3]]> = frames.iter().flatten().copied().collect();
     if seen.is_empty() {
         return None;
@@ -139,9 +154,8 @@ pub fn fit_clip_with_identity(
         None => identity::estimate_neutral(&seen, &CanonicalMesh::bundled())?.neutral,
     };
     let keys = keyframes(frames);
-    // The generic rig is built once; each identity round only transfers its deltas.
-    let generic = Rig::canonical(template);
-    let subject_rig = |neutral: &[[f32; 3]]| transfer(template, &generic, neutral);
+    // Each identity round only transfers the generic rig's deltas.
+    let subject_rig = |neutral: &[[f32; 3]]| transfer(template, generic, neutral);
     let focal = choose_focal(
         &subject_rig(&neutral),
         frames,
