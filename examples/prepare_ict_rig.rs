@@ -7,24 +7,9 @@
 use std::path::PathBuf;
 
 use moodshift::face::Template;
-use moodshift::face::blendshapes::BlendshapeNet;
-use moodshift::face::ict::{self, IctModel};
-use moodshift::export::still::{self, StillFace};
+use moodshift::face::ict::IctModel;
+use moodshift::export::still;
 use moodshift::face::rig;
-use moodshift::media::decode::FrameReader;
-
-/// The photos the weight scale is judged on: the bundled astronaut and frame 15 of the bundled
-/// carphone clip (closed mouth, eyes to the camera).
-fn calibration_faces(net: &BlendshapeNet, generic: &rig::Rig) -> anyhow::Result<Vec<StillFace>> {
-    let astronaut = image::open(moodshift::samples::astronaut())?.to_rgb8();
-    let carphone = FrameReader::open(&moodshift::samples::carphone())?
-        .frame(15)?
-        .image;
-    [astronaut, carphone]
-        .into_iter()
-        .map(|image| StillFace::analyse(image, net, generic))
-        .collect()
-}
 
 fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
@@ -32,28 +17,10 @@ fn main() -> anyhow::Result<()> {
         anyhow::bail!("usage: prepare_ict_rig ICT_DIR OUT.bin");
     };
     let model = IctModel::load(&PathBuf::from(&dir)).map_err(anyhow::Error::msg)?;
-    let template = Template::bundled();
-    let mut transfer = ict::transfer(&model, &template).map_err(anyhow::Error::msg)?;
-    let net = BlendshapeNet::load().map_err(anyhow::Error::msg)?;
-    // The eyes' weight scale on the canonical face (the compositor keeps the source's eyes, so
-    // a photo cannot show them yet); everything else composited into the two bundled photos.
-    let (eyes, rest): (Vec<Vec<usize>>, Vec<Vec<usize>>) = rig::mirror_groups()
-        .into_iter()
-        .filter(|g| rig::ARKIT[g[0]] != "mouthClose")
-        .partition(|g| rig::ARKIT[g[0]].starts_with("eye"));
-    let mut gains = ict::calibrate_gains(&template, &mut transfer.deltas, &net, &eyes)
-        .map_err(anyhow::Error::msg)?;
-    let generic = rig::Rig::from_deltas(&template, &transfer.deltas);
-    let faces = calibration_faces(&net, &generic)?;
-    gains.extend(still::calibrate_gains(
-        &faces,
-        &template,
-        &mut transfer.deltas,
-        &net,
-        &rest,
-    )?);
-    let bytes = rig::encode_deltas(&transfer.deltas).map_err(anyhow::Error::msg)?;
-    let r = &transfer.report;
+    let prepared = still::prepare_rig(&model)?;
+    let gains = &prepared.gains;
+    let bytes = rig::encode_deltas(&prepared.deltas).map_err(anyhow::Error::msg)?;
+    let r = &prepared.report;
     println!("similarity scale {:.4}", r.scale);
     for (name, w) in &r.pose {
         println!("posed with {name} {w:.3}");
@@ -91,7 +58,8 @@ fn main() -> anyhow::Result<()> {
         .map(|(n, g)| format!("{n} ×{g:.1}"))
         .collect();
     println!("weight-scale gains (others 1): {}", scaled.join(", "));
-    let built = rig::Rig::from_deltas(&template, &transfer.deltas);
+    let template = Template::bundled();
+    let built = rig::Rig::from_deltas(&template, &prepared.deltas);
     let folds: Vec<String> = (0..52)
         .filter_map(|k| {
             let mut w = [0f32; 52];

@@ -270,3 +270,52 @@ pub fn calibrate_gains(
     }
     Ok(gains)
 }
+
+/// The bundled rig made from ICT-FaceKit (what `assets/face/prepare_ict_rig.sh` runs): the
+/// transfer, the eyes' weight scale on the canonical face (the compositor keeps the source's
+/// eyes, so a photo cannot show them), every other shape's in the two bundled photos — the
+/// astronaut and frame 15 of the carphone clip (closed mouth, eyes to the camera); mouthClose, a
+/// corrective of jawOpen, keeps its scale.
+pub struct PreparedRig {
+    /// 52 × 468 deltas, cm.
+    pub deltas: Vec<Vec<[f32; 3]>>,
+    /// The transfer's measurements.
+    pub report: crate::face::ict::TransferReport,
+    /// The weight-scale gain of every calibrated shape.
+    pub gains: Vec<(String, f32)>,
+}
+
+/// Builds the bundled rig from ICT-FaceKit's model (see [`PreparedRig`]).
+pub fn prepare_rig(model: &crate::face::ict::IctModel) -> anyhow::Result<PreparedRig> {
+    use crate::face::ict;
+    let template = Template::bundled();
+    let mut transfer = ict::transfer(model, &template).map_err(anyhow::Error::msg)?;
+    let net = BlendshapeNet::load().map_err(anyhow::Error::msg)?;
+    let (eyes, rest): (Vec<Vec<usize>>, Vec<Vec<usize>>) = rig::mirror_groups()
+        .into_iter()
+        .filter(|g| ARKIT[g[0]] != "mouthClose")
+        .partition(|g| ARKIT[g[0]].starts_with("eye"));
+    let mut gains = ict::calibrate_gains(&template, &mut transfer.deltas, &net, &eyes)
+        .map_err(anyhow::Error::msg)?;
+    let generic = Rig::from_deltas(&template, &transfer.deltas);
+    let astronaut = image::open(crate::samples::astronaut())?.to_rgb8();
+    let carphone = crate::media::decode::FrameReader::open(&crate::samples::carphone())?
+        .frame(15)?
+        .image;
+    let faces = [astronaut, carphone]
+        .into_iter()
+        .map(|image| StillFace::analyse(image, &net, &generic))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    gains.extend(calibrate_gains(
+        &faces,
+        &template,
+        &mut transfer.deltas,
+        &net,
+        &rest,
+    )?);
+    Ok(PreparedRig {
+        deltas: transfer.deltas,
+        report: transfer.report,
+        gains,
+    })
+}

@@ -80,18 +80,39 @@ impl ShapeResponse {
     }
 }
 
-/// Scores every geometric shape of the rig.
+/// The weights a shape is checked at: shape `k` at `w`, and for `mouthClose` — a corrective that
+/// closes the lips of an opened jaw, as in ARKit — `jawOpen` at `w` too.
+pub fn check_weights(k: usize, w: f32) -> [f32; 52] {
+    let mut v = single(k, w);
+    if ARKIT[k] == "mouthClose"
+        && let Some(jaw) = super::rig::index("jawOpen")
+    {
+        v[jaw] = w;
+    }
+    v
+}
+
+/// Scores every geometric shape of the rig: its own score at weights 0 … 1 and every output's
+/// rise at weight 1 over what the same weights without the shape read (the neutral, or the
+/// opened jaw for `mouthClose`).
 pub fn response_table(net: &BlendshapeNet, rig: &Rig) -> Result<Vec<ShapeResponse>, String> {
-    let base = scores(net, rig, &[0.0; 52])?;
+    let neutral = scores(net, rig, &[0.0; 52])?;
     let mut rows = Vec::new();
     for k in 0..52 {
         if super::rig::NO_GEOMETRY.contains(&ARKIT[k]) {
             continue;
         }
-        let at_one = scores(net, rig, &single(k, 1.0))?;
-        let mut own_curve = [base[k]; 5];
+        let mut without = check_weights(k, 1.0);
+        without[k] = 0.0;
+        let base = if without.iter().any(|&w| w > 0.0) {
+            scores(net, rig, &without)?
+        } else {
+            neutral
+        };
+        let at_one = scores(net, rig, &check_weights(k, 1.0))?;
+        let mut own_curve = [neutral[k]; 5];
         for (i, w) in [0.25f32, 0.5, 0.75].iter().enumerate() {
-            own_curve[i + 1] = scores(net, rig, &single(k, *w))?[k];
+            own_curve[i + 1] = scores(net, rig, &check_weights(k, *w))?[k];
         }
         own_curve[4] = at_one[k];
         rows.push(ShapeResponse {

@@ -1,5 +1,6 @@
-//! Mesh deformation tools on the 468-vertex template: a cotangent Laplacian, harmonic scalar
-//! fields (skinning weights) and biharmonic interpolation of handle displacements.
+//! Mesh deformation tools on the 468-vertex template: biharmonic interpolation of handle
+//! displacements and its soft counterpart for registering the template onto another surface
+//! (both on the cotangent Laplacian).
 
 use std::collections::BTreeMap;
 
@@ -11,13 +12,12 @@ use super::topology::Template;
 pub struct Deformer {
     /// Vertex positions (cm).
     pub positions: Vec<Vector3<f64>>,
-    laplacian: DMatrix<f64>,
     bilaplacian: DMatrix<f64>,
 }
 
 impl Deformer {
-    /// Builds the cotangent Laplacian of the template's cut triangles (cotangents clamped ≥ 1e-3)
-    /// and its square.
+    /// Builds the square of the cotangent Laplacian of the template's cut triangles (cotangents
+    /// clamped ≥ 1e-3).
     pub fn new(template: &Template, positions: &[[f32; 3]]) -> Self {
         let n = positions.len();
         let p: Vec<Vector3<f64>> = positions
@@ -41,7 +41,6 @@ impl Deformer {
         let bilaplacian = l.transpose() * &l;
         Deformer {
             positions: p,
-            laplacian: l,
             bilaplacian,
         }
     }
@@ -72,11 +71,6 @@ impl Deformer {
             out[i] = x[r];
         }
         out
-    }
-
-    /// A harmonic field with the given values on the constrained vertices.
-    pub fn harmonic(&self, fixed: &BTreeMap<usize, f64>) -> Vec<f64> {
-        Self::solve_scalar(&self.laplacian, fixed)
     }
 
     /// Smooth displacements that pull vertices toward targets: minimises

@@ -654,7 +654,11 @@ pub fn transfer(ict: &IctModel, template: &Template) -> Result<Transfer, String>
     // mouthClose is checked on top of jawOpen, the pose it corrects.
     let mut repaired = Vec::new();
     for k in 0..deltas.len() {
-        let base = if ARKIT[k] == "mouthClose" { deltas[jaw_k].clone() } else { vec![Vector3::zeros(); canonical.len()] };
+        let base = if ARKIT[k] == "mouthClose" {
+            deltas[jaw_k].clone()
+        } else {
+            vec![Vector3::zeros(); canonical.len()]
+        };
         let changed = repair_folds(template, &canonical, &base, &mut deltas[k]);
         if changed > 0 {
             repaired.push((ARKIT[k].to_string(), changed));
@@ -753,9 +757,9 @@ pub fn transfer(ict: &IctModel, template: &Template) -> Result<Transfer, String>
 /// Smallest normal cosine (against the neutral) a transferred shape may leave on any triangle.
 const MIN_NORMAL_COS: f64 = 0.2;
 
-/// Smooths `delta` (added to `base`) on the vertices of every template triangle that turns more
-/// than `acos(MIN_NORMAL_COS)` from its neutral orientation, growing the smoothed area ring by
-/// ring until none does. Returns how many vertices changed.
+/// Smooths `delta` (added to `base` and the neutral) on the vertices of every template triangle
+/// that turns more than `acos(MIN_NORMAL_COS)` from its neutral orientation, growing the smoothed
+/// area ring by ring until none does. Returns how many vertices changed.
 fn repair_folds(
     template: &Template,
     neutral: &[Vector3<f64>],
@@ -766,7 +770,6 @@ fn repair_folds(
         let [a, b, c] = t.map(|v| p(v as usize));
         (b - a).cross(&(c - a)).normalize()
     };
-    let mut touched = std::collections::BTreeSet::new();
     let mut area = std::collections::BTreeSet::new();
     for _ in 0..400 {
         let moved = |v: usize| neutral[v] + base[v] + delta[v];
@@ -779,25 +782,28 @@ fn repair_folds(
         if bad.is_empty() {
             break;
         }
-        for t in bad {
-            area.extend(t.iter().map(|&v| v as usize));
+        if !area.is_empty() {
+            let ring: Vec<usize> = area
+                .iter()
+                .flat_map(|&v: &usize| template.neighbours[v].iter().copied())
+                .collect();
+            area.extend(ring);
         }
+        area.extend(bad.iter().flat_map(|t| t.iter().map(|&v| v as usize)));
         let smoothed: Vec<(usize, Vector3<f64>)> = area
             .iter()
             .map(|&v| {
                 let n = &template.neighbours[v];
-                let mean = n.iter().fold(Vector3::zeros(), |a, &u| a + delta[u]) / n.len().max(1) as f64;
+                let mean = n.iter().fold(Vector3::zeros(), |a, &u| a + delta[u])
+                    / n.len().max(1) as f64;
                 (v, (delta[v] + mean) / 2.0)
             })
             .collect();
         for (v, d) in smoothed {
             delta[v] = d;
-            touched.insert(v);
         }
-        let ring: Vec<usize> = area.iter().flat_map(|&v| template.neighbours[v].iter().copied()).collect();
-        area.extend(ring);
     }
-    touched.len()
+    area.len()
 }
 
 /// The canonical lip vertices by lip (0 upper, 1 lower), corners left out: the outer, middle

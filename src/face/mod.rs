@@ -1,8 +1,8 @@
 //! The face model: MediaPipe's canonical face mesh (468 vertices, vertex id = landmark id) and its
-//! named vertex sets, and the ARKit-named delta-blendshape rig built on it.
+//! named vertex sets, and the ARKit-named delta-blendshape rig on it (ICT-FaceKit's scanned
+//! expressions, transferred by [`ict`]).
 
 pub mod blendshapes;
-pub mod calibrated;
 pub mod canonical;
 pub mod check;
 pub mod deform;

@@ -24,6 +24,10 @@ pub const MIDDLE_LIP_LOWER: [[usize; 11]; 2] = [
     [76, 77, 90, 180, 85, 16, 315, 404, 320, 307, 306],
     [62, 96, 89, 179, 86, 15, 316, 403, 319, 325, 292],
 ];
+/// Where the inner and the next lip ring meet at each mouth corner (subject's right: 78, 62;
+/// left: 308, 292): the triangles around them are slivers of about 3 mm² inside the mouth's
+/// contour that two mouth shapes can turn over without anything visible tearing.
+pub const COMMISSURE: [usize; 4] = [78, 62, 308, 292];
 /// The paper's four key lip vertices (Eq. 6): middle of the upper lip outer and inner, middle of
 /// the lower lip inner and outer.
 pub const LIP_KEY_VERTICES: [usize; 4] = [0, 13, 14, 17];
@@ -119,6 +123,16 @@ impl Template {
             triangles,
             neighbours,
         }
+    }
+
+    /// The triangles the rig's fold guard watches: all but the commissure slivers
+    /// ([`COMMISSURE`]).
+    pub fn guarded_triangles(&self) -> Vec<[u32; 3]> {
+        self.triangles
+            .iter()
+            .copied()
+            .filter(|t| !t.iter().any(|&v| COMMISSURE.contains(&(v as usize))))
+            .collect()
     }
 
     /// The bundled canonical mesh, cut.

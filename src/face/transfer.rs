@@ -90,7 +90,7 @@ pub fn transfer(template: &Template, rig: &Rig, subject: &[[f32; 3]]) -> Rig {
     Rig {
         neutral: super::rig::with_irises(subject),
         deltas,
-        triangles: template.triangles.clone(),
+        triangles: template.guarded_triangles(),
     }
 }
 
