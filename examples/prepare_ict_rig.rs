@@ -6,9 +6,9 @@
 
 use std::path::PathBuf;
 
+use moodshift::export::still;
 use moodshift::face::Template;
 use moodshift::face::ict::IctModel;
-use moodshift::export::still;
 use moodshift::face::rig;
 
 fn main() -> anyhow::Result<()> {
@@ -48,9 +48,15 @@ fn main() -> anyhow::Result<()> {
     for (name, n) in &r.repaired {
         println!("smoothed where triangles turned over: {name} ({n} vertices)");
     }
-    println!("landmark residuals (Multi-PIE number, MediaPipe vertex, mm after similarity, mm after registration):");
+    println!(
+        "landmark residuals (Multi-PIE number, MediaPipe vertex, mm after similarity, mm after registration):"
+    );
     for (i, (mp, rigid, registered)) in r.landmarks.iter().enumerate() {
-        println!("  {i:2} {mp:3} {:.2} {:.2}", rigid * 10.0, registered * 10.0);
+        println!(
+            "  {i:2} {mp:3} {:.2} {:.2}",
+            rigid * 10.0,
+            registered * 10.0
+        );
     }
     let scaled: Vec<String> = gains
         .iter()
@@ -74,7 +80,11 @@ fn main() -> anyhow::Result<()> {
         .collect();
     println!(
         "shapes whose worst triangle turns past ~78° at weight 1 (normal cosine): {}",
-        if folds.is_empty() { "none".to_string() } else { folds.join(", ") }
+        if folds.is_empty() {
+            "none".to_string()
+        } else {
+            folds.join(", ")
+        }
     );
     let tmp = PathBuf::from(format!("{out}.partial"));
     std::fs::write(&tmp, &bytes)?;

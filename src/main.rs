@@ -1124,7 +1124,12 @@ fn run_rig_image(input: &Path, composites: Option<&Path>, overwrite: bool) -> an
     println!("|---|---|---|---|");
     for r in &rows {
         match r.after {
-            Some(a) => println!("| {} | {:.2} | {a:.2} | {:+.2} |", r.shape, r.before, a - r.before),
+            Some(a) => println!(
+                "| {} | {:.2} | {a:.2} | {:+.2} |",
+                r.shape,
+                r.before,
+                a - r.before
+            ),
             None => println!("| {} | {:.2} | face lost | – |", r.shape, r.before),
         }
     }

@@ -143,7 +143,6 @@ fn blendshape_network_matches_the_tflite_runtime() {
     }
 }
 
-
 #[test]
 fn fold_guard_keeps_every_triangle_and_leaves_real_faces_alone() {
     use moodshift::face::rig::{FOLD_GUARD_COS, Rig, index};
@@ -182,7 +181,8 @@ fn fold_guard_keeps_every_triangle_and_leaves_real_faces_alone() {
     eprintln!("fold guard used in {guarded} of 1000 random sparse mixes");
     // Real faces: every fitted frame of the bundled project, and the same frames mapped to each
     // emotion by the bundled models.
-    let project = moodshift::project::Project::load(&moodshift::samples::carphone_project()).unwrap();
+    let project =
+        moodshift::project::Project::load(&moodshift::samples::carphone_project()).unwrap();
     let perf = project.performance.unwrap();
     let rig = Rig::for_subject(&template, &perf.identity);
     let models = ModelSet::bundled();
@@ -209,7 +209,9 @@ fn fold_guard_keeps_every_triangle_and_leaves_real_faces_alone() {
         }
     }
     assert!(frames >= 120 * 7, "{frames} weight vectors");
-    eprintln!("of {frames} real weight vectors, {relaxed} had a patch relaxed, {scaled} were scaled");
+    eprintln!(
+        "of {frames} real weight vectors, {relaxed} had a patch relaxed, {scaled} were scaled"
+    );
     assert!(scaled * 50 <= frames, "{scaled} of {frames} scaled");
 }
 
@@ -267,7 +269,10 @@ fn network_reads_the_scanned_shapes_as_themselves_rising_with_the_weight() {
     }
     at_one.sort_by(f32::total_cmp);
     let median = (at_one[at_one.len() / 2] + at_one[(at_one.len() - 1) / 2]) / 2.0;
-    eprintln!("median own score at weight 1: {median:.2} over {} shapes", at_one.len());
+    eprintln!(
+        "median own score at weight 1: {median:.2} over {} shapes",
+        at_one.len()
+    );
     assert!(median >= 0.8, "median own score at weight 1: {median}");
 }
 
@@ -338,12 +343,23 @@ fn lids_meet_at_a_blink_and_the_inner_lips_part_with_the_jaw() {
         rig.linear_shape(&w)
     };
     for (name, upper, lower) in [
-        ("eyeBlinkLeft", topology::LEFT_EYE_UPPER, topology::LEFT_EYE_LOWER),
-        ("eyeBlinkRight", topology::RIGHT_EYE_UPPER, topology::RIGHT_EYE_LOWER),
+        (
+            "eyeBlinkLeft",
+            topology::LEFT_EYE_UPPER,
+            topology::LEFT_EYE_LOWER,
+        ),
+        (
+            "eyeBlinkRight",
+            topology::RIGHT_EYE_UPPER,
+            topology::RIGHT_EYE_LOWER,
+        ),
     ] {
         let p = at(name);
         for (&u, &l) in upper.iter().zip(&lower) {
-            let gap = (0..3).map(|a| (p[u][a] - p[l][a]).powi(2)).sum::<f32>().sqrt();
+            let gap = (0..3)
+                .map(|a| (p[u][a] - p[l][a]).powi(2))
+                .sum::<f32>()
+                .sqrt();
             assert!(gap < 0.005, "{name}: lids {u}/{l} {gap} cm apart");
         }
     }
@@ -369,7 +385,11 @@ fn the_rig_script_reproduces_the_bundled_rig() {
     use moodshift::face::rig;
     let prepared = moodshift::export::still::prepare_rig(&IctModel::load(&ict).unwrap()).unwrap();
     let r = &prepared.report;
-    assert!(r.registered_distance.0 < 0.1, "mean distance {} cm", r.registered_distance.0);
+    assert!(
+        r.registered_distance.0 < 0.1,
+        "mean distance {} cm",
+        r.registered_distance.0
+    );
     assert!(r.blink_gap.1 < 1e-3);
     let bytes = rig::encode_deltas(&prepared.deltas).unwrap();
     assert_eq!(moodshift::track::asset_sha256(&bytes), rig::ICT_RIG_SHA256);
@@ -384,7 +404,11 @@ fn single_shapes_keep_every_triangle() {
     for k in 0..52 {
         // mouthClose at weight 1 over the opened jaw it corrects.
         let c = rig.worst_normal_cosine(&rig.linear_shape(&check_weights(k, 1.0)));
-        assert!(c >= 0.2, "{}: a triangle turns to normal cosine {c}", ARKIT[k]);
+        assert!(
+            c >= 0.2,
+            "{}: a triangle turns to normal cosine {c}",
+            ARKIT[k]
+        );
     }
 }
 
@@ -542,7 +566,9 @@ fn shapes_composited_into_photos_read_back_as_themselves() {
     use moodshift::face::rig::Rig;
     let net = BlendshapeNet::load().unwrap();
     let rig = Rig::canonical(&Template::bundled());
-    let astronaut = image::open(moodshift::samples::astronaut()).unwrap().to_rgb8();
+    let astronaut = image::open(moodshift::samples::astronaut())
+        .unwrap()
+        .to_rgb8();
     let carphone = moodshift::media::decode::FrameReader::open(&moodshift::samples::carphone())
         .unwrap()
         .frame(15)
@@ -551,13 +577,14 @@ fn shapes_composited_into_photos_read_back_as_themselves() {
     for (name, image) in [("astronaut", astronaut), ("carphone 15", carphone)] {
         let face = StillFace::analyse(image, &net, &rig).unwrap();
         for r in round_trip(&face, &rig, &net).unwrap() {
-            let after = r.after.unwrap_or_else(|| panic!("{name} {}: face lost", r.shape));
+            let after = r
+                .after
+                .unwrap_or_else(|| panic!("{name} {}: face lost", r.shape));
             eprintln!("{name} {}: {:.2} → {after:.2}", r.shape, r.before);
             // The frown and the press read weakly even on real posed faces, and an opened jaw
             // shows nothing where the photo's mouth is closed (docs/RIG.md); the astronaut
             // already smiles at 0.89.
-            let skip = ["mouthFrown", "mouthPress", "jawOpen"].contains(&r.shape)
-                || r.before > 0.8;
+            let skip = ["mouthFrown", "mouthPress", "jawOpen"].contains(&r.shape) || r.before > 0.8;
             if !skip {
                 assert!(
                     after - r.before >= 0.4,

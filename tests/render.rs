@@ -10,12 +10,9 @@ use moodshift::appearance::clip::{AppearanceSettings, ProjectRenderer};
 
 /// Mean face PSNR over every tracked frame: (static albedo, dynamic texture, worst static).
 fn mean_psnr(project: &Path) -> (f64, f64, f64) {
+    // Its speed is a benchmark's (`examples/render_report.rs`, docs/BENCHMARKS.md), not a
+    // test's: it depends on the machine.
     let mut r = ProjectRenderer::open(project, &AppearanceSettings::default()).unwrap();
-    assert!(
-        r.estimate_ms < 2000.0,
-        "estimation took {} ms",
-        r.estimate_ms
-    );
     let (mut a, mut d, mut worst, mut n) = (0.0, 0.0, f64::MAX, 0.0);
     for i in 0..r.frame_count() {
         if !r.is_tracked(i) {

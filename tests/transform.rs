@@ -8,7 +8,7 @@ use moodshift::face::rig::Rig;
 use moodshift::face::topology::Template;
 use moodshift::mapping::ModelSet;
 use moodshift::mapping::mlp::Rng;
-use moodshift::project::{Project, Segment, TransformSettings};
+use moodshift::project::{LipTerm, Project, Segment, TransformSettings};
 use moodshift::transform::{self, LipQp, key_rows};
 
 fn sample() -> Project {
@@ -162,10 +162,12 @@ fn lip_correction_holds_the_lips_and_the_window_smooths_on_the_sample() {
     let perf = p.performance.clone().unwrap();
     let rig = Rig::for_subject(&Template::bundled(), &perf.identity);
     let keys = TransformSettings::default().key_vertices;
+    // The paper's lip term holds the key vertices where the speech put them.
     let run = |window: usize, alpha: f64| {
         let settings = TransformSettings {
             window,
             alpha,
+            lip: LipTerm::Paper,
             ..Default::default()
         };
         transform::transform_with(&p, models, &settings)
@@ -368,4 +370,71 @@ fn windows_stop_at_segment_borders_and_where_the_face_is_lost() {
         .unwrap()
         .frames;
     assert_ne!(per_frame[10], to_border[10]);
+}
+
+#[test]
+fn the_articulation_lip_term_keeps_the_speech_and_lets_the_expression_through() {
+    let mut p = sample();
+    let frames = p.video.frames;
+    p.segments.push(segment(0, frames, "happy", 1.0));
+    let perf = p.performance.clone().unwrap();
+    let rig = Rig::for_subject(&Template::bundled(), &perf.identity);
+    let keys = TransformSettings::default().key_vertices;
+    let run = |lip: LipTerm| {
+        let settings = TransformSettings {
+            lip,
+            ..Default::default()
+        };
+        transform::transform_with(&p, ModelSet::bundled(), &settings)
+            .unwrap()
+            .frames
+    };
+    let (paper, articulation) = (run(LipTerm::Paper), run(LipTerm::Articulation));
+    assert_eq!(TransformSettings::default().lip, LipTerm::Articulation);
+    // Inner-lip gap (13 over 14) and the upper lip's centre height, cm.
+    let gap = |w: &[f32]| {
+        let k = key_positions(&rig, w, &keys);
+        (k[1][1] - k[2][1], k[0][1])
+    };
+    let (mut touching, mut kept, mut src, mut out) = (0, 0, Vec::new(), Vec::new());
+    let (mut raise_paper, mut raise_art) = (0.0f32, 0.0f32);
+    for ((f, a), b) in perf.frames.iter().zip(&articulation).zip(&paper) {
+        if f.weights.is_empty() {
+            continue;
+        }
+        let (g0, u0) = gap(&f.weights);
+        let (g1, u1) = gap(a);
+        raise_art += (u1 - u0) / frames as f32;
+        raise_paper += (gap(b).1 - u0) / frames as f32;
+        if f64::from(g0) < transform::LIPS_TOUCH.0 {
+            touching += 1;
+            kept += usize::from(f64::from(g1) < transform::LIPS_TOUCH.1);
+        }
+        src.push(f64::from(g0));
+        out.push(f64::from(g1));
+    }
+    let r = pearson(&src, &out);
+    eprintln!(
+        "lips touching in {touching} source frames, still touching in {kept}; opening r {r:.3}; \
+         upper-lip centre raised {:.2} mm (paper's term {:.2} mm)",
+        raise_art * 10.0,
+        raise_paper * 10.0
+    );
+    // Closures stay closed, the opening keeps the speech's timing, and the expression moves
+    // the lips where the paper's term held them.
+    assert!(kept * 100 >= touching * 95, "{kept} of {touching}");
+    assert!(r >= 0.9, "opening correlation {r}");
+    assert!(
+        raise_art.abs() > raise_paper.abs() + 0.02,
+        "{raise_art} vs {raise_paper}"
+    );
+}
+
+fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+    cov / (va * vb).sqrt().max(1e-12)
 }

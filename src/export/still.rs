@@ -76,7 +76,9 @@ impl StillFace {
     /// Tracks, fits (with `generic` adapted to the face) and lights the face of `image`.
     pub fn analyse(image: RgbImage, net: &BlendshapeNet, generic: &Rig) -> anyhow::Result<Self> {
         let mut tracker = FaceTracker::new(TrackerSettings::default())?;
-        let face = tracker.track(&image)?.context("no face found in the image")?;
+        let face = tracker
+            .track(&image)?
+            .context("no face found in the image")?;
         let scores = check::reindex(
             &net.scores_for_landmarks(&face.points)
                 .map_err(anyhow::Error::msg)?,

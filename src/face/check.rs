@@ -4,6 +4,17 @@
 use super::blendshapes::{self, BlendshapeNet};
 use super::rig::{ARKIT, Rig};
 
+/// Shapes MediaPipe's blendshape network never reports on real faces (its largest score on the
+/// research clips at hand stays at or below 0.01; docs/RIG.md).
+pub const NETWORK_SILENT: [&str; 6] = [
+    "cheekPuff",
+    "cheekSquintLeft",
+    "cheekSquintRight",
+    "jawForward",
+    "noseSneerLeft",
+    "noseSneerRight",
+];
+
 /// Focal length (px), face distance (cm) and image size (px) of the frontal check camera.
 const FOCAL: f32 = 700.0;
 const DISTANCE: f32 = 30.0;

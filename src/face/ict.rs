@@ -64,7 +64,8 @@ impl IctModel {
     pub fn load(dir: &Path) -> Result<Self, String> {
         let gunzip = |name: &str| -> Result<Vec<u8>, String> {
             let path = dir.join(name);
-            let file = std::fs::File::open(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let file =
+                std::fs::File::open(&path).map_err(|e| format!("{}: {e}", path.display()))?;
             let mut out = Vec::new();
             flate2::read::GzDecoder::new(file)
                 .read_to_end(&mut out)
@@ -207,15 +208,14 @@ struct Surface {
 
 impl Surface {
     fn new(triangles: Vec<[usize; 3]>, positions: &[Vector3<f64>]) -> Self {
-        let corners: Vec<[Vector3<f64>; 3]> = triangles
-            .iter()
-            .map(|t| t.map(|v| positions[v]))
-            .collect();
+        let corners: Vec<[Vector3<f64>; 3]> =
+            triangles.iter().map(|t| t.map(|v| positions[v])).collect();
         let normals = corners
             .iter()
             .map(|[a, b, c]| (b - a).cross(&(c - a)).normalize())
             .collect();
-        let centres: Vec<Vector3<f64>> = corners.iter().map(|[a, b, c]| (a + b + c) / 3.0).collect();
+        let centres: Vec<Vector3<f64>> =
+            corners.iter().map(|[a, b, c]| (a + b + c) / 3.0).collect();
         let radii = corners
             .iter()
             .zip(&centres)
@@ -360,12 +360,18 @@ const LIP_CORNERS: (usize, usize) = (60, 64);
 impl Regions {
     /// Lips: face triangles near the mouth, split by how far `jawOpen` moves them; lids: face
     /// triangles within the eye's extent, split by the line through its corners.
-    fn new(ict: &IctModel, aligned: &[Vector3<f64>], jaw: &[Vector3<f64>], tris: &[[usize; 3]]) -> Self {
+    fn new(
+        ict: &IctModel,
+        aligned: &[Vector3<f64>],
+        jaw: &[Vector3<f64>],
+        tris: &[[usize; 3]],
+    ) -> Self {
         let jaw_max = jaw[..FACE_VERTICES]
             .iter()
             .map(|d| d.norm())
             .fold(0.0, f64::max);
-        let near_mouth = |p: &Vector3<f64>| p.x.abs() < 3.0 && p.y < -2.8 && p.y > -6.5 && p.z > 3.5;
+        let near_mouth =
+            |p: &Vector3<f64>| p.x.abs() < 3.0 && p.y < -2.8 && p.y > -6.5 && p.z > 3.5;
         let lip = |lower: bool| -> Vec<[usize; 3]> {
             tris.iter()
                 .copied()
@@ -380,8 +386,9 @@ impl Regions {
             let (a, b) = (aligned[ict.landmarks[outer]], aligned[ict.landmarks[inner]]);
             let line = move |x: f64| a.y + (x - a.x) * (b.y - a.y) / (b.x - a.x);
             let (lo, hi) = (a.x.min(b.x) - 0.3, a.x.max(b.x) + 0.3);
-            let inside =
-                move |p: &Vector3<f64>| p.x > lo && p.x < hi && (p.y - line(p.x)).abs() < 1.2 && p.z > 2.5;
+            let inside = move |p: &Vector3<f64>| {
+                p.x > lo && p.x < hi && (p.y - line(p.x)).abs() < 1.2 && p.z > 2.5
+            };
             [true, false].map(|upper| {
                 tris.iter()
                     .copied()
@@ -458,8 +465,13 @@ pub fn transfer(ict: &IctModel, template: &Template) -> Result<Transfer, String>
         .collect();
     // 1. Similarity on the 68 landmarks.
     let from: Vec<Vector3<f64>> = ict.landmarks.iter().map(|&v| ict.positions[v]).collect();
-    let to: Vec<Vector3<f64>> = MULTI_PIE_TO_MEDIAPIPE.iter().map(|&v| canonical[v]).collect();
-    let weights: Vec<(usize, f32)> = (0..68).map(|i| (i, if i < 17 { 0.2 } else { 1.0 })).collect();
+    let to: Vec<Vector3<f64>> = MULTI_PIE_TO_MEDIAPIPE
+        .iter()
+        .map(|&v| canonical[v])
+        .collect();
+    let weights: Vec<(usize, f32)> = (0..68)
+        .map(|i| (i, if i < 17 { 0.2 } else { 1.0 }))
+        .collect();
     let sim: Similarity = align(&from, &to, &weights);
     let aligned: Vec<Vector3<f64>> = ict.positions.iter().map(|&p| sim.apply(p)).collect();
     let shape = |name: &str| -> Result<Vec<Vector3<f64>>, String> {
@@ -520,21 +532,23 @@ pub fn transfer(ict: &IctModel, template: &Template) -> Result<Transfer, String>
 
     // 3. Margin correspondences and landmark handles.
     let mut handles: BTreeMap<usize, (SurfacePoint, f64)> = BTreeMap::new();
-    let mut contour = |upper: &[usize], lower: &[usize], corners: (usize, usize), regions: [&[[usize; 3]]; 2]| {
-        let (c0, c1) = (ict.landmarks[corners.0], ict.landmarks[corners.1]);
-        let (x0, x1) = (canonical[upper[0]].x, canonical[upper[upper.len() - 1]].x);
-        let (i0, i1) = (ict_pose[c0].x, ict_pose[c1].x);
-        for (list, region, is_upper) in [(upper, regions[0], true), (lower, regions[1], false)] {
-            for &v in &list[1..list.len() - 1] {
-                let t = (canonical[v].x - x0) / (x1 - x0);
-                if let Some(p) = margin_at(&ict_pose, region, i0 + t * (i1 - i0), is_upper) {
-                    handles.insert(v, (p, 50.0));
+    let mut contour =
+        |upper: &[usize], lower: &[usize], corners: (usize, usize), regions: [&[[usize; 3]]; 2]| {
+            let (c0, c1) = (ict.landmarks[corners.0], ict.landmarks[corners.1]);
+            let (x0, x1) = (canonical[upper[0]].x, canonical[upper[upper.len() - 1]].x);
+            let (i0, i1) = (ict_pose[c0].x, ict_pose[c1].x);
+            for (list, region, is_upper) in [(upper, regions[0], true), (lower, regions[1], false)]
+            {
+                for &v in &list[1..list.len() - 1] {
+                    let t = (canonical[v].x - x0) / (x1 - x0);
+                    if let Some(p) = margin_at(&ict_pose, region, i0 + t * (i1 - i0), is_upper) {
+                        handles.insert(v, (p, 50.0));
+                    }
                 }
             }
-        }
-        handles.insert(upper[0], (SurfacePoint::vertex(c0), 50.0));
-        handles.insert(upper[upper.len() - 1], (SurfacePoint::vertex(c1), 50.0));
-    };
+            handles.insert(upper[0], (SurfacePoint::vertex(c0), 50.0));
+            handles.insert(upper[upper.len() - 1], (SurfacePoint::vertex(c1), 50.0));
+        };
     contour(
         &topology::INNER_LIP_UPPER,
         &topology::INNER_LIP_LOWER,
@@ -606,7 +620,11 @@ pub fn transfer(ict: &IctModel, template: &Template) -> Result<Transfer, String>
         .collect();
     let rigid: Vec<f64> = canonical
         .iter()
-        .map(|&p| surface.closest(p, Vector3::zeros(), -2.0).map_or(0.0, |c| c.0))
+        .map(|&p| {
+            surface
+                .closest(p, Vector3::zeros(), -2.0)
+                .map_or(0.0, |c| c.0)
+        })
         .collect();
     let pose_of = |name: &str| match name {
         "jawOpen" => pj,
@@ -676,8 +694,16 @@ pub fn transfer(ict: &IctModel, template: &Template) -> Result<Transfer, String>
     let mut gap_before: f64 = 0.0;
     let mut gap_after: f64 = 0.0;
     for (name, upper, lower) in [
-        ("eyeBlinkRight", topology::RIGHT_EYE_UPPER, topology::RIGHT_EYE_LOWER),
-        ("eyeBlinkLeft", topology::LEFT_EYE_UPPER, topology::LEFT_EYE_LOWER),
+        (
+            "eyeBlinkRight",
+            topology::RIGHT_EYE_UPPER,
+            topology::RIGHT_EYE_LOWER,
+        ),
+        (
+            "eyeBlinkLeft",
+            topology::LEFT_EYE_UPPER,
+            topology::LEFT_EYE_LOWER,
+        ),
     ] {
         let k = super::rig::index(name).expect("ARKit name");
         gap_before = gap_before.max(blink_gap(&deltas[k], &upper, &lower));
@@ -729,13 +755,21 @@ pub fn transfer(ict: &IctModel, template: &Template) -> Result<Transfer, String>
         .map(|i| {
             let mp = MULTI_PIE_TO_MEDIAPIPE[i];
             let target = aligned[ict.landmarks[i]];
-            (mp, (canonical[mp] - target).norm(), (registered[mp] - ict_pose[ict.landmarks[i]]).norm())
+            (
+                mp,
+                (canonical[mp] - target).norm(),
+                (registered[mp] - ict_pose[ict.landmarks[i]]).norm(),
+            )
         })
         .collect();
     Ok(Transfer {
         deltas: deltas
             .iter()
-            .map(|d| d.iter().map(|v| [v.x as f32, v.y as f32, v.z as f32]).collect())
+            .map(|d| {
+                d.iter()
+                    .map(|v| [v.x as f32, v.y as f32, v.z as f32])
+                    .collect()
+            })
             .collect(),
         report: TransferReport {
             scale: sim.scale,
@@ -794,8 +828,8 @@ fn repair_folds(
             .iter()
             .map(|&v| {
                 let n = &template.neighbours[v];
-                let mean = n.iter().fold(Vector3::zeros(), |a, &u| a + delta[u])
-                    / n.len().max(1) as f64;
+                let mean =
+                    n.iter().fold(Vector3::zeros(), |a, &u| a + delta[u]) / n.len().max(1) as f64;
                 (v, (delta[v] + mean) / 2.0)
             })
             .collect();

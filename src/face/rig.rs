@@ -73,7 +73,7 @@ pub struct Rig {
 pub const ICT_RIG: &[u8] = include_bytes!("../../assets/face/ict_rig.bin");
 
 /// Recorded sha256 of [`ICT_RIG`].
-pub const ICT_RIG_SHA256: &str = "cbbe8720d146d98d63edb390b26cfaa2a2a8e2b643f14be7b73145be8830067e";
+pub const ICT_RIG_SHA256: &str = "f9109816bc5aacb16f1c622d939e223cb7524d8d5ecd7910f817579821130533";
 
 /// Rounds of local relaxation [`Rig::shape`] tries on a folded patch before it scales the
 /// whole combination.
@@ -124,13 +124,18 @@ pub fn decode_deltas(bytes: &[u8]) -> Result<Vec<Vec<[f32; 3]>>, String> {
     };
     let (vertices, count) = (word(0)?, word(4)?);
     if count != ARKIT.len() {
-        return Err(format!("rig file holds {count} shapes, expected {}", ARKIT.len()));
+        return Err(format!(
+            "rig file holds {count} shapes, expected {}",
+            ARKIT.len()
+        ));
     }
     let mut pos = 8;
     let mut deltas = Vec::with_capacity(count);
     for expected in ARKIT {
         let len = *body.get(pos).ok_or("rig file truncated")? as usize;
-        let name = body.get(pos + 1..pos + 1 + len).ok_or("rig file truncated")?;
+        let name = body
+            .get(pos + 1..pos + 1 + len)
+            .ok_or("rig file truncated")?;
         if name != expected.as_bytes() {
             return Err(format!("rig file: expected shape {expected}"));
         }
@@ -139,8 +144,13 @@ pub fn decode_deltas(bytes: &[u8]) -> Result<Vec<Vec<[f32; 3]>>, String> {
             .get(pos..pos + vertices * 6)
             .ok_or("rig file truncated")?;
         pos += vertices * 6;
-        let value = |i: usize| f32::from(i16::from_le_bytes([data[2 * i], data[2 * i + 1]])) * RIG_QUANTUM;
-        deltas.push((0..vertices).map(|v| [value(3 * v), value(3 * v + 1), value(3 * v + 2)]).collect());
+        let value =
+            |i: usize| f32::from(i16::from_le_bytes([data[2 * i], data[2 * i + 1]])) * RIG_QUANTUM;
+        deltas.push(
+            (0..vertices)
+                .map(|v| [value(3 * v), value(3 * v + 1), value(3 * v + 2)])
+                .collect(),
+        );
     }
     if pos != body.len() {
         return Err("rig file has trailing bytes".into());
@@ -335,7 +345,6 @@ impl Rig {
             triangles: template.guarded_triangles(),
         }
     }
-
 }
 
 /// Appends the 10 iris points to 468 mesh vertices: per eye the centroid of its lid contour

@@ -97,6 +97,27 @@ impl ClipFit {
     }
 }
 
+/// MediaPipe's blendshape network's reading of every frame with 478 landmarks (ARKit order), for
+/// the fit's network prior; none where it is off, the frame has no irises, or the network does
+/// not load.
+fn network_readings(
+    frames: &[Option<&[[f32; 3]]>],
+    settings: FitSettings,
+) -> Vec<Option<[f32; 52]>> {
+    let net = (settings.network_prior > 0.0)
+        .then(crate::face::blendshapes::BlendshapeNet::load)
+        .and_then(Result::ok);
+    frames
+        .par_iter()
+        .map(|f| {
+            let (net, points) = (net.as_ref()?, (*f)?);
+            net.scores_for_landmarks(points)
+                .ok()
+                .map(|s| crate::face::check::reindex(&s))
+        })
+        .collect()
+}
+
 fn keyframes(frames: &[Option<&[[f32; 3]]>]) -> Vec<usize> {
     let present: Vec<usize> = (0..frames.len()).filter(|&i| frames[i].is_some()).collect();
     if present.len() <= KEYFRAMES {
@@ -131,7 +152,9 @@ pub fn fit_clip_with_identity(
     identity: Option<&[[f32; 3]]>,
 ) -> Option<ClipFit> {
     let generic = Rig::canonical(template);
-    fit_clip_with_rig(template, &generic, frames, width, height, settings, identity)
+    fit_clip_with_rig(
+        template, &generic, frames, width, height, settings, identity,
+    )
 }
 
 /// [`fit_clip_with_identity`] with another generic rig than the bundled one (the rig's build
@@ -181,16 +204,18 @@ pub fn fit_clip_with_rig(
     }
     let model = FitModel::new(&subject_rig(&neutral), settings);
     let eyes = super::gaze::eye_angles(frames);
+    let readings = network_readings(frames, settings);
     let mut out = Vec::with_capacity(frames.len());
     let mut previous: Option<FrameState> = None;
-    for (face, eyes) in frames.iter().zip(&eyes) {
+    for ((face, eyes), reading) in frames.iter().zip(&eyes).zip(&readings) {
         match face {
             Some(points) => {
-                let state = model.fit(
+                let state = model.fit_read(
                     &camera,
                     points,
                     previous.as_ref(),
                     previous.as_ref().map(|p| &p.weights),
+                    reading.as_ref(),
                 );
                 let mut weights = state.weights;
                 if let Some(angles) = eyes {

@@ -39,7 +39,36 @@ pub struct FitSettings {
     /// the clips at hand MediaPipe's z made pucker agree less with the blendshape network
     /// (MEAD happy r 0.77 → 0.62 at weight 0.1, docs/BENCHMARKS.md).
     pub depth_weight: f64,
+    /// Strength of the penalty on antagonistic shapes active together ([`ANTAGONISTS`]), as a
+    /// fraction of the geometric mean of their curvatures: the scanned shapes overlap, and
+    /// without it a fit explains a smile as smile + frown or a lid as wide + squint.
+    pub antagonism: f64,
+    /// Weight of the pull of each shape toward MediaPipe's blendshape network's reading of the
+    /// frame (ARKit's convention, learnt from real faces), for the shapes the network reports
+    /// (not [`crate::face::check::NETWORK_SILENT`]). The scanned shapes overlap — an upper-lip
+    /// raise is mouthUpperUp, mouthShrugUpper or noseSneer to the landmarks alone — and the
+    /// reading picks the one ARKit tools mean. 0 turns it off.
+    pub network_prior: f64,
 }
+
+/// Shapes that pull the same features opposite ways; the fit keeps them from cancelling each
+/// other ([`FitSettings::antagonism`]).
+pub const ANTAGONISTS: [(&str, &str); 14] = [
+    ("mouthSmileLeft", "mouthFrownLeft"),
+    ("mouthSmileRight", "mouthFrownRight"),
+    ("mouthLeft", "mouthRight"),
+    ("jawLeft", "jawRight"),
+    ("eyeWideLeft", "eyeBlinkLeft"),
+    ("eyeWideRight", "eyeBlinkRight"),
+    ("eyeWideLeft", "eyeSquintLeft"),
+    ("eyeWideRight", "eyeSquintRight"),
+    ("mouthPucker", "mouthStretchLeft"),
+    ("mouthPucker", "mouthStretchRight"),
+    ("browDownLeft", "browOuterUpLeft"),
+    ("browDownRight", "browOuterUpRight"),
+    ("browDownLeft", "browInnerUp"),
+    ("browDownRight", "browInnerUp"),
+];
 
 impl Default for FitSettings {
     fn default() -> Self {
@@ -51,6 +80,8 @@ impl Default for FitSettings {
             huber: 0.03,
             contour_weight: 1.0,
             depth_weight: 0.0,
+            antagonism: 0.3,
+            network_prior: 0.02,
         }
     }
 }
@@ -75,6 +106,10 @@ pub struct FitModel {
     landmark_weight: Vec<f64>,
     /// The lip contour vertices whose relative depth is fitted.
     depth_vertices: Vec<usize>,
+    /// [`ANTAGONISTS`] as pairs of columns of `deltas`.
+    antagonists: Vec<(usize, usize)>,
+    /// Per column: whether the network's reading of the shape pulls it.
+    network_read: Vec<bool>,
     settings: FitSettings,
 }
 
@@ -112,7 +147,20 @@ impl FitModel {
             .collect();
         depth_vertices.sort_unstable();
         depth_vertices.dedup();
+        let column = |name: &str| {
+            crate::face::rig::index(name).and_then(|k| active.iter().position(|&a| a == k))
+        };
+        let antagonists = ANTAGONISTS
+            .iter()
+            .filter_map(|(a, b)| Some((column(a)?, column(b)?)))
+            .collect();
+        let network_read = active
+            .iter()
+            .map(|&k| !crate::face::check::NETWORK_SILENT.contains(&ARKIT[k]))
+            .collect();
         FitModel {
+            antagonists,
+            network_read,
             neutral,
             deltas,
             active,
@@ -163,6 +211,19 @@ impl FitModel {
         start: Option<&FrameState>,
         prior: Option<&[f64; 52]>,
     ) -> FrameState {
+        self.fit_read(camera, points, start, prior, None)
+    }
+
+    /// [`FitModel::fit`] with the blendshape network's reading of the frame (52 scores in
+    /// [`ARKIT`] order) for [`FitSettings::network_prior`].
+    pub fn fit_read(
+        &self,
+        camera: &Camera,
+        points: &[[f32; 3]],
+        start: Option<&FrameState>,
+        prior: Option<&[f64; 52]>,
+        reading: Option<&[f32; 52]>,
+    ) -> FrameState {
         let k = self.active.len();
         let scale = interocular(points).max(1.0);
         let targets: Vec<Vector2<f64>> = points[..VERTICES]
@@ -182,6 +243,7 @@ impl FitModel {
             ),
         };
         let prior = prior.map(|p| DVector::from_fn(k, |c, _| p[self.active[c]]));
+        let reading = reading.map(|s| DVector::from_fn(k, |c, _| f64::from(s[self.active[c]])));
         let mut r = pose.rotation();
         let mut t = pose.translation();
         for _ in 0..iterations {
@@ -198,6 +260,7 @@ impl FitModel {
                 &shape,
                 &mut v,
                 prior.as_ref(),
+                reading.as_ref(),
             );
         }
         let shape = self.shape(&v);
@@ -272,6 +335,7 @@ impl FitModel {
         shape: &[Vector3<f64>],
         v: &mut DVector<f64>,
         prior: Option<&DVector<f64>>,
+        reading: Option<&DVector<f64>>,
     ) {
         let k = self.active.len();
         let rm: Matrix3<f64> = *r.matrix();
@@ -305,9 +369,25 @@ impl FitModel {
                 g[c] += self.settings.temporal * (v[c] - p[c]);
             }
         }
+        if let Some(s) = reading {
+            let beta = self.settings.network_prior;
+            for c in (0..k).filter(|&c| self.network_read[c]) {
+                h[(c, c)] += beta;
+                g[c] += beta * (v[c] - s[c]);
+            }
+        }
         for c in 0..k {
             g[c] += self.settings.sparsity;
             h[(c, c)] += 1e-9;
+        }
+        // λ·v_a·v_b for each antagonistic pair (λ below the pair's curvatures, so the pair's
+        // block stays positive definite).
+        for &(a, b) in &self.antagonists {
+            let lambda = self.settings.antagonism * (h[(a, a)] * h[(b, b)]).sqrt();
+            h[(a, b)] += lambda;
+            h[(b, a)] += lambda;
+            g[a] += lambda * v[b];
+            g[b] += lambda * v[a];
         }
         // min ½ δᵀHδ + gᵀδ subject to 0 ≤ v + δ ≤ 1, by projected Gauss–Seidel.
         let mut delta = DVector::<f64>::zeros(k);

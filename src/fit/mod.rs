@@ -9,8 +9,6 @@ pub mod gaze;
 pub mod pose;
 
 pub use camera::Camera;
-pub use clip::{
-    ClipFit, FrameFit, Presence, fit_clip, fit_clip_with_identity, fit_clip_with_rig,
-};
+pub use clip::{ClipFit, FrameFit, Presence, fit_clip, fit_clip_with_identity, fit_clip_with_rig};
 pub use frame::{FitModel, FitSettings, FrameState};
 pub use pose::Pose;

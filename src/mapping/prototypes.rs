@@ -183,14 +183,22 @@ pub fn neutral_sample(rng: &mut Rng) -> Vec<f32> {
     let mut v = vec![0.0f32; ARKIT.len()];
     let u = |rng: &mut Rng, lo: f32, hi: f32| lo + (hi - lo) * rng.uniform() as f32;
     // A person's rest offsets: fits of real neutral faces hold some shapes well above zero
-    // (jawForward, funnel, roll, shrug, stretch, browDown around 0.2–0.35 on our clips), so a
-    // third of the shapes with geometry get an offset of up to 0.35.
+    // (shrug, frown, press, jawForward around 0.2–0.35 on our clips), so a third of the shapes
+    // with geometry get an offset of up to 0.35.
     for (k, name) in ARKIT.iter().enumerate() {
         if !rig::NO_GEOMETRY.contains(name) && rng.uniform() < 0.33 {
             v[k] = u(rng, 0.0, 0.35);
         }
     }
-    // Rest-pose variation of every shape with geometry.
+    // Rest-pose variation, half the time: real fits hold most weights at exactly 0 (the box
+    // constraint active), and a generator must know what to do with a 0.
+    let rest = |rng: &mut Rng, hi: f32| {
+        if rng.uniform() < 0.5 {
+            u(rng, 0.0, hi)
+        } else {
+            0.0
+        }
+    };
     for name in [
         "browDownLeft",
         "browDownRight",
@@ -207,16 +215,16 @@ pub fn neutral_sample(rng: &mut Rng) -> Vec<f32> {
         "eyeSquintLeft",
         "eyeSquintRight",
     ] {
-        add(&mut v, name, u(rng, 0.0, 0.08));
+        add(&mut v, name, rest(rng, 0.08));
     }
-    add(&mut v, "browInnerUp", u(rng, 0.0, 0.1));
+    add(&mut v, "browInnerUp", rest(rng, 0.1));
     for name in [
         "cheekSquintLeft",
         "cheekSquintRight",
         "eyeWideLeft",
         "eyeWideRight",
     ] {
-        add(&mut v, name, u(rng, 0.0, 0.05));
+        add(&mut v, name, rest(rng, 0.05));
     }
     for name in [
         "noseSneerLeft",
@@ -226,10 +234,10 @@ pub fn neutral_sample(rng: &mut Rng) -> Vec<f32> {
         "mouthLeft",
         "mouthRight",
     ] {
-        add(&mut v, name, u(rng, 0.0, 0.03));
+        add(&mut v, name, rest(rng, 0.03));
     }
-    add(&mut v, "mouthShrugLower", u(rng, 0.0, 0.15));
-    add(&mut v, "mouthShrugUpper", u(rng, 0.0, 0.1));
+    add(&mut v, "mouthShrugLower", rest(rng, 0.15));
+    add(&mut v, "mouthShrugUpper", rest(rng, 0.1));
     // Speech: how open this moment of talking is.
     let activity = rng.uniform() as f32;
     let kind = rng.uniform();

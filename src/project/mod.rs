@@ -264,6 +264,22 @@ pub struct TransformSettings {
     /// Mesh vertices whose 3-D positions the lip term holds (the paper: the four bounding the
     /// lips in the middle — MediaPipe ids 0, 13, 14, 17).
     pub key_vertices: Vec<usize>,
+    /// What the lip term holds (docs/TRANSFORM.md).
+    #[serde(default)]
+    pub lip: LipTerm,
+}
+
+/// What the lip term of Eq. 6 holds the key lip vertices to.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LipTerm {
+    /// Where the speech put them, frame by frame (the paper): the expression cannot move them.
+    Paper,
+    /// The speech's motion plus the expression's steady offset (a smile's parting, an upper-lip
+    /// raise, anger's press), averaged over about half a second so it carries no speech; where
+    /// the source's lips touch, the output's touch too.
+    #[default]
+    Articulation,
 }
 
 impl Default for TransformSettings {
@@ -272,6 +288,7 @@ impl Default for TransformSettings {
             window: 1,
             alpha: 1000.0,
             key_vertices: vec![0, 13, 14, 17],
+            lip: LipTerm::default(),
         }
     }
 }

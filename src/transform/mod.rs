@@ -16,7 +16,9 @@ use crate::face::rig::Rig;
 use crate::face::topology::Template;
 use crate::fit::Presence;
 use crate::mapping::{Expression, ModelSet, Route};
-use crate::project::{Project, Segment, TransformSettings, TransformedCurves, check_segments};
+use crate::project::{
+    LipTerm, Project, Segment, TransformSettings, TransformedCurves, check_segments,
+};
 
 pub use qp::{LipQp, QpError};
 
@@ -210,21 +212,71 @@ pub fn transform_with(
     })
 }
 
+/// Half-width (frames) of the window over which the articulation lip term averages the
+/// expression's lip offset: about a second in all at 30 fps, longer than a syllable.
+pub const OFFSET_HALF_WINDOW: usize = 15;
+
+/// Inner-lip gaps (cm, upper centre 13 above lower centre 14) below which the source's lips count
+/// as touching, fully at the first, not at all from the second on.
+pub const LIPS_TOUCH: (f64, f64) = (0.05, 0.2);
+
 /// Eq. 6 for one subject: the subject's key-vertex rows and the settings, ready to transform
 /// segments.
 pub struct Transformer {
     problem: LipQp,
     window: usize,
+    lip: LipTerm,
+    /// B̄ (rows × weights), for the articulation term's offsets.
+    rows: Vec<Vec<f64>>,
+    /// Rows of B̄ holding the y of the inner-lip centres 13 and 14 with their neutral heights,
+    /// when both are key vertices.
+    inner: Option<((usize, f64), (usize, f64))>,
 }
 
 impl Transformer {
     /// The transformer for a subject's neutral (the tracked identity) and settings.
     pub fn new(identity: &[[f32; 3]], settings: &TransformSettings) -> Self {
         let rig = Rig::for_subject(&Template::bundled(), identity);
+        let rows = key_rows(&rig, &settings.key_vertices);
+        let row_y = |v: usize| {
+            settings
+                .key_vertices
+                .iter()
+                .position(|&k| k == v)
+                .map(|i| (3 * i + 1, f64::from(rig.neutral[v][1])))
+        };
         Transformer {
-            problem: LipQp::new(key_rows(&rig, &settings.key_vertices), settings.alpha),
+            problem: LipQp::new(rows.clone(), settings.alpha),
             window: settings.window,
+            lip: settings.lip,
+            inner: row_y(13).zip(row_y(14)),
+            rows,
         }
+    }
+
+    /// B̄ x.
+    fn key_offsets(&self, x: &[f64]) -> Vec<f64> {
+        self.rows
+            .iter()
+            .map(|r| r.iter().zip(x).map(|(a, b)| a * b).sum())
+            .collect()
+    }
+
+    /// How much the source's lips touch at weights `v`: 1 when closed, 0 when apart.
+    fn lips_touch(&self, v: &[f64]) -> f64 {
+        let Some(((up, up0), (low, low0))) = self.inner else {
+            return 0.0;
+        };
+        let height = |row: usize, rest: f64| {
+            rest + self.rows[row]
+                .iter()
+                .zip(v)
+                .map(|(a, b)| a * b)
+                .sum::<f64>()
+        };
+        let gap = height(up, up0) - height(low, low0);
+        let t = ((gap - LIPS_TOUCH.0) / (LIPS_TOUCH.1 - LIPS_TOUCH.0)).clamp(0.0, 1.0);
+        1.0 - t * t * (3.0 - 2.0 * t)
     }
 
     /// The output weights of every frame of `segment` with a face (`weights[i]` empty where
@@ -249,44 +301,57 @@ impl Transformer {
         part: std::ops::Range<usize>,
     ) -> Result<Vec<(usize, Vec<f32>)>, TransformError> {
         let k = self.window;
-        let first = segment.start.max(part.start.saturating_sub(k));
+        let reach = match self.lip {
+            LipTerm::Paper => k,
+            LipTerm::Articulation => k.max(OFFSET_HALF_WINDOW),
+        };
+        let first = segment.start.max(part.start.saturating_sub(reach));
         let last = segment
             .end
             .min(weights.len())
-            .min(part.end.saturating_add(k));
+            .min(part.end.saturating_add(reach));
         let frames: Vec<usize> = (first..last).filter(|&i| !weights[i].is_empty()).collect();
-        // G(v) and D(G(v)) once per frame.
-        let mapped: Vec<(usize, Vec<f32>, f32)> = frames
+        // G(v) and D(G(v)) once per frame, and the key vertices' move B̄(G(v) − v).
+        let mapped: Vec<(usize, Vec<f32>, f32, Vec<f64>)> = frames
             .par_iter()
             .map(|&i| {
                 let g = route.map(&weights[i]);
                 let w = route.target_score(&g);
-                (i, g, w)
+                let change: Vec<f64> = g
+                    .iter()
+                    .zip(&weights[i])
+                    .map(|(a, b)| f64::from(a - b))
+                    .collect();
+                (i, g, w, self.key_offsets(&change))
             })
             .collect();
         let at = |i: usize| mapped.binary_search_by_key(&i, |m| m.0).ok();
+        // Frames i − h … i + h inside the segment and inside the run of frames with a face.
+        let around = |n: usize, h: usize| {
+            let i = mapped[n].0;
+            let mut window = vec![n];
+            for step in 1..=h {
+                match i.checked_sub(step).and_then(at) {
+                    Some(m) => window.push(m),
+                    None => break,
+                }
+            }
+            for step in 1..=h {
+                match at(i + step) {
+                    Some(m) => window.push(m),
+                    None => break,
+                }
+            }
+            window
+        };
         mapped
             .par_iter()
             .enumerate()
-            .filter(|(_, (i, _, _))| part.contains(i))
-            .map(|(n, (i, _, _))| {
+            .filter(|(_, (i, _, _, _))| part.contains(i))
+            .map(|(n, (i, _, _, _))| {
                 let i = *i;
                 let v: Vec<f64> = weights[i].iter().map(|&x| f64::from(x)).collect();
-                // The window: frames i − k … i + k inside the segment and inside the run of
-                // frames with a face around i.
-                let mut window = vec![n];
-                for step in 1..=k {
-                    match i.checked_sub(step).and_then(at) {
-                        Some(m) => window.push(m),
-                        None => break,
-                    }
-                }
-                for step in 1..=k {
-                    match at(i + step) {
-                        Some(m) => window.push(m),
-                        None => break,
-                    }
-                }
+                let window = around(n, k);
                 let total: f64 = window.iter().map(|&m| f64::from(mapped[m].2)).sum();
                 let mut a = vec![0.0f64; v.len()];
                 for &m in &window {
@@ -300,9 +365,15 @@ impl Transformer {
                         *x += w * f64::from(*g);
                     }
                 }
+                let offset = match self.lip {
+                    LipTerm::Paper => vec![0.0; self.rows.len()],
+                    LipTerm::Articulation => {
+                        self.steady_offset(&mapped, &around(n, OFFSET_HALF_WINDOW), &v)
+                    }
+                };
                 let solved = self
                     .problem
-                    .solve(&a, &v)
+                    .solve_offset(&a, &v, &offset)
                     .map_err(|source| TransformError::Solver { frame: i, source })?;
                 let e = timeline::envelope(segment, i);
                 let out = v
@@ -313,6 +384,33 @@ impl Transformer {
                 Ok((i, out))
             })
             .collect()
+    }
+}
+
+impl Transformer {
+    /// The articulation term's offset for a frame: the expression's move of the key vertices
+    /// averaged over `window` (so it carries the expression, not the speech), with the inner
+    /// lips' vertical offsets made equal as far as the source's lips touch at `v` (a closure
+    /// stays closed).
+    fn steady_offset(
+        &self,
+        mapped: &[(usize, Vec<f32>, f32, Vec<f64>)],
+        window: &[usize],
+        v: &[f64],
+    ) -> Vec<f64> {
+        let mut offset = vec![0.0; self.rows.len()];
+        for &m in window {
+            for (o, d) in offset.iter_mut().zip(&mapped[m].3) {
+                *o += d / window.len() as f64;
+            }
+        }
+        if let Some(((up, _), (low, _))) = self.inner {
+            let touch = self.lips_touch(v);
+            let mean = (offset[up] + offset[low]) / 2.0;
+            offset[up] += touch * (mean - offset[up]);
+            offset[low] += touch * (mean - offset[low]);
+        }
+        offset
     }
 }
 

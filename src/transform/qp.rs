@@ -1,5 +1,6 @@
 //! The per-frame problem of Eq. 6, a box-constrained least squares:
-//! `min ‖v − a‖² + α ‖B̄ (v − v_src)‖²  s.t. 0 ≤ v ≤ 1`, solved by clarabel.
+//! `min ‖v − a‖² + α ‖B̄ (v − v_src) − o‖²  s.t. 0 ≤ v ≤ 1`, solved by clarabel (o = 0 in the
+//! paper; the articulation lip term lets the key vertices carry the expression's offset o).
 //!
 //! Clarabel gets the lifted form (`../shared/reference/stack.md` §5): variables `[v; r]` with
 //! `r = B̄ v − B̄ v_src` as equality rows, so the quadratic term is diagonal (2 for v, 2α for r)
@@ -78,10 +79,22 @@ impl LipQp {
     /// Solves for the weights closest to `a` (the window's weighted mean of mapped weights) whose
     /// key vertices stay near those of `source` (the tracked weights), all in [0, 1].
     pub fn solve(&self, a: &[f64], source: &[f64]) -> Result<Vec<f64>, QpError> {
+        self.solve_offset(a, source, &vec![0.0; self.rows.len()])
+    }
+
+    /// [`LipQp::solve`] with the key vertices held at those of `source` moved by `offset`
+    /// (one value per row of B̄, cm): `min ‖v − a‖² + α ‖B̄ v − (B̄ v_src + offset)‖²`.
+    pub fn solve_offset(
+        &self,
+        a: &[f64],
+        source: &[f64],
+        offset: &[f64],
+    ) -> Result<Vec<f64>, QpError> {
         let n = self.weights;
         let m = self.rows.len();
         assert_eq!(a.len(), n, "target length");
         assert_eq!(source.len(), n, "source length");
+        assert_eq!(offset.len(), m, "offset length");
         if m == 0 || self.alpha == 0.0 {
             return Ok(a.iter().map(|x| x.clamp(0.0, 1.0)).collect());
         }
@@ -91,7 +104,8 @@ impl LipQp {
         let mut b: Vec<f64> = self
             .rows
             .iter()
-            .map(|row| row.iter().zip(source).map(|(x, s)| x * s).sum())
+            .zip(offset)
+            .map(|(row, o)| row.iter().zip(source).map(|(x, s)| x * s).sum::<f64>() + o)
             .collect();
         b.extend(std::iter::repeat_n(1.0, n));
         b.extend(std::iter::repeat_n(0.0, n));
