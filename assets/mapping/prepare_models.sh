@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 cargo build --release --quiet
-for pair in happy:1 sad:6 angry:1 surprised:1 disgusted:2 fearful:3; do
+for pair in happy:3 sad:1 angry:1 surprised:1 disgusted:2 fearful:1; do
     emotion=${pair%%:*}
     seed=${pair##*:}
     target/release/moodshift train --prototypes --from neutral --to "$emotion" \

@@ -69,7 +69,7 @@ pub struct Mlp {
 /// A residual network works on weights squeezed into [ε, 1 − ε], `u = ε + (1 − 2ε) x`, so every
 /// logit is finite, and stretches its output back, `y = (σ − ε) / (1 − 2ε)` clamped to [0, 1]:
 /// a weight the network leaves alone comes out exactly as it went in, zeros included.
-pub const RESIDUAL_EPS: f32 = 1e-3;
+pub const RESIDUAL_EPS: f32 = 0.02;
 
 fn squeeze(x: f32) -> f32 {
     RESIDUAL_EPS + (1.0 - 2.0 * RESIDUAL_EPS) * x.clamp(0.0, 1.0)
