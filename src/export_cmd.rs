@@ -174,8 +174,8 @@ pub fn run_preview(
     if moodshift::transform::ensure_transformed(&mut project, set)? {
         project.save(project_path)?;
     }
-    let renderer = ProjectRenderer::open(project_path, &AppearanceSettings::default())?;
-    let edit = ExpressionEdit::new(&project, &renderer, appearance)?;
+    let mut renderer = ProjectRenderer::open(project_path, &AppearanceSettings::default())?;
+    let edit = ExpressionEdit::new(&project, &mut renderer, appearance)?;
     let source = FrameReader::open(&video)?.frame(frame)?.image;
     let mut result = source.clone();
     let changed = edit.compose(frame, &mut result).is_some();
@@ -214,8 +214,8 @@ fn contact_sheet(
 ) -> anyhow::Result<RgbImage> {
     let project = Project::load(project_path)?;
     let video = project.verify_source(project_path)?;
-    let renderer = ProjectRenderer::open(project_path, &AppearanceSettings::default())?;
-    let edit = ExpressionEdit::new(&project, &renderer, appearance)?;
+    let mut renderer = ProjectRenderer::open(project_path, &AppearanceSettings::default())?;
+    let edit = ExpressionEdit::new(&project, &mut renderer, appearance)?;
     let mut reader = FrameReader::open(&video)?;
     let (w, h) = (project.video.width * scale, project.video.height * scale);
     let mut sheet = RgbImage::new(w * frames.len() as u32, h * 2);

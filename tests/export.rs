@@ -106,8 +106,8 @@ fn pixels_outside_the_blend_region_and_frames_outside_segments_or_without_a_face
     }
     moodshift::transform::ensure_transformed(&mut project, ModelSet::bundled()).unwrap();
     project.save(&path).unwrap();
-    let renderer = ProjectRenderer::open(&path, &AppearanceSettings::default()).unwrap();
-    let edit = ExpressionEdit::new(&project, &renderer, AppearanceKind::Warp).unwrap();
+    let mut renderer = ProjectRenderer::open(&path, &AppearanceSettings::default()).unwrap();
+    let edit = ExpressionEdit::new(&project, &mut renderer, AppearanceKind::Warp).unwrap();
     use moodshift::media::pipeline::FrameProcessor;
     assert!(!edit.wants_frame(10), "before the segment");
     assert!(!edit.wants_frame(65), "no face");
@@ -173,8 +173,9 @@ fn preview_of_a_frame_is_the_exported_frame() {
     let mut exported = project.clone();
     moodshift::transform::ensure_transformed(&mut exported, models).unwrap();
     let curves = exported.transformed.clone().unwrap();
-    let renderer = ProjectRenderer::new(&exported, &path, &AppearanceSettings::default()).unwrap();
-    let edit = ExpressionEdit::new(&exported, &renderer, AppearanceKind::Warp).unwrap();
+    let mut renderer =
+        ProjectRenderer::new(&exported, &path, &AppearanceSettings::default()).unwrap();
+    let edit = ExpressionEdit::new(&exported, &mut renderer, AppearanceKind::Warp).unwrap();
     let mut reader = FrameReader::open(&moodshift::samples::carphone()).unwrap();
     // Out of order, as a user scrubs: segment borders, eases, outside segments.
     for n in [75, 10, 49, 50, 0, 119, 30, 70, 76, 109, 110] {
@@ -202,4 +203,134 @@ fn preview_of_a_frame_is_the_exported_frame() {
     let frame = preview.frame(&project, models, 30).unwrap();
     assert!(!frame.edited);
     assert!(frame.result == frame.source);
+}
+
+/// Area of the closed polygon `ids` of `points` (image pixels).
+fn loop_area(points: &[[f32; 3]], ids: &[usize]) -> f32 {
+    let p: Vec<[f32; 2]> = ids.iter().map(|&i| [points[i][0], points[i][1]]).collect();
+    moodshift::composite::mouth::polygon_area(&p)
+}
+
+/// Mean colour inside the closed polygon `ids` of `points`.
+fn loop_colour(image: &image::RgbImage, points: &[[f32; 3]], ids: &[usize]) -> [f32; 3] {
+    use moodshift::composite::mouth::inside;
+    let p: Vec<[f32; 2]> = ids.iter().map(|&i| [points[i][0], points[i][1]]).collect();
+    let (mut sum, mut n) = ([0.0f32; 3], 0.0f32);
+    for (x, y, px) in image.enumerate_pixels() {
+        if inside([x as f32 + 0.5, y as f32 + 0.5], &p) {
+            for (s, v) in sum.iter_mut().zip(px.0) {
+                *s += f32::from(v);
+            }
+            n += 1.0;
+        }
+    }
+    sum.map(|s| s / n.max(1.0))
+}
+
+#[test]
+fn a_mouth_opened_beyond_the_source_shows_an_interior_from_the_clip_without_flicker() {
+    use moodshift::composite::mouth::{inner_lip_loop, outer_lip_loop};
+    use moodshift::export::video::compositor_for;
+    use moodshift::face::rig;
+    use moodshift::track::{FaceTracker, TrackerSettings};
+    let Some(clip) = common::shared_media("talking/liveportrait_d20.mp4") else {
+        eprintln!("skipped: ../shared/media is absent");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("d20.mp4");
+    std::fs::copy(&clip, &video).unwrap();
+    let path = dir.path().join("d20.ron");
+    Project::new(&video, &path, Default::default())
+        .unwrap()
+        .save(&path)
+        .unwrap();
+    track_project(&path, &|_, _| {}, &AtomicBool::new(false)).unwrap();
+    let project = Project::load(&path).unwrap();
+    let perf = project.performance.as_ref().unwrap();
+    let mut renderer = ProjectRenderer::open(&path, &AppearanceSettings::default()).unwrap();
+    let compositor = compositor_for(perf, &mut renderer, AppearanceKind::Warp).unwrap();
+    let donors = compositor.mouths().donors().len();
+    eprintln!("mouth bank: {donors} donors");
+    assert!(donors >= 3, "a talking clip opens its mouth often");
+    let own_only = {
+        let mut r = ProjectRenderer::open(&path, &AppearanceSettings::default()).unwrap();
+        compositor_for(perf, &mut r, AppearanceKind::Warp)
+            .unwrap()
+            .with_mouths(Default::default())
+    };
+    let jaw = rig::index("jawOpen").unwrap();
+    let mut tracker = FaceTracker::new(TrackerSettings::default()).unwrap();
+    let mut reader = FrameReader::open(&video).unwrap();
+    let lips = inner_lip_loop();
+    let outer = outer_lip_loop();
+    let (mut with_bank, mut without, mut frames) = (0.0f32, 0.0f32, 0usize);
+    let (mut out_colours, mut src_colours, mut own_colours) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut inner_out, mut inner_own) = (Vec::new(), Vec::new());
+    for n in 0..perf.frames.len() {
+        let f = &perf.frames[n];
+        let Some(pose) = f.pose.as_ref() else {
+            continue;
+        };
+        // The target opens the jaw 0.3 beyond the source (lips apart: mouthClose left as is).
+        let mut target = f.weights.clone();
+        target[jaw] = (target[jaw] + 0.3).min(1.0);
+        let source_mesh = compositor.project(pose, &f.weights);
+        let target_mesh = compositor.project(pose, &target);
+        let wanted = loop_area(&target_mesh, &lips);
+        let original = reader.frame(n).unwrap().image;
+        let mut out = original.clone();
+        compositor
+            .compose(&mut out, pose, &f.weights, &target)
+            .unwrap();
+        out_colours.push(loop_colour(&out, &target_mesh, &outer));
+        src_colours.push(loop_colour(&original, &source_mesh, &outer));
+        inner_out.push(loop_colour(&out, &target_mesh, &lips));
+        let mut plain = original.clone();
+        own_only
+            .compose(&mut plain, pose, &f.weights, &target)
+            .unwrap();
+        own_colours.push(loop_colour(&plain, &target_mesh, &outer));
+        inner_own.push(loop_colour(&plain, &target_mesh, &lips));
+        if n % 7 != 0 || wanted < 1.3 * loop_area(&source_mesh, &lips) {
+            continue;
+        }
+        let seen = |image: &image::RgbImage, tracker: &mut FaceTracker| {
+            let face = tracker.track(image).unwrap().expect("the face is found");
+            loop_area(&face.points, &lips)
+        };
+        with_bank += seen(&out, &mut tracker) / wanted;
+        without += seen(&plain, &mut tracker) / wanted;
+        frames += 1;
+    }
+    let (with_bank, without) = (with_bank / frames as f32, without / frames as f32);
+    eprintln!(
+        "{frames} frames opened beyond the source: re-tracked inner-lip area {:.0} % of the \
+         target's with the mouth bank, {:.0} % with the source's own interior",
+        100.0 * with_bank,
+        100.0 * without
+    );
+    assert!(frames >= 10);
+    assert!(with_bank >= 0.7, "{with_bank}");
+    // No interior switch flicker: the interior's colour changes from frame to frame no more
+    // than the source's own interior warped into the same contour (which never switches). The
+    // whole mouth region is reported beside the source's: the composite of a mouth held open
+    // moves more than the source's (docs/COMPOSITE.md).
+    let jitter = |c: &[[f32; 3]]| {
+        c.windows(2)
+            .map(|w| (0..3).map(|k| (w[1][k] - w[0][k]).abs()).sum::<f32>() / 3.0)
+            .sum::<f32>()
+            / (c.len() - 1) as f32
+    };
+    eprintln!(
+        "mouth region colour change per frame: output {:.2}, own interior only {:.2}, source {:.2}",
+        jitter(&out_colours),
+        jitter(&own_colours),
+        jitter(&src_colours)
+    );
+    let (bank_jitter, own_jitter) = (jitter(&inner_out), jitter(&inner_own));
+    eprintln!(
+        "interior colour change per frame: output {bank_jitter:.2}, own interior only {own_jitter:.2}"
+    );
+    assert!(bank_jitter <= own_jitter, "{bank_jitter} vs {own_jitter}");
 }

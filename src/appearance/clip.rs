@@ -164,6 +164,11 @@ impl ProjectRenderer {
             .is_some_and(|f| f.presence == Presence::Tracked)
     }
 
+    /// Frame `n` of the video, decoded.
+    pub fn decode(&mut self, n: usize) -> anyhow::Result<RgbImage> {
+        Ok(self.reader.frame(n)?.image)
+    }
+
     /// Re-renders frame `n` with its tracked expression.
     pub fn render(&mut self, n: usize) -> anyhow::Result<FrameRender> {
         let Some(target) = self.frames.get(n) else {

@@ -78,8 +78,8 @@ pub fn run_export(options: &BenchOptions) -> anyhow::Result<Vec<ExportBenchRow>>
         let transform_ms = start.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
         p.save(&project)?;
         // Composite alone, one thread, on decoded frames.
-        let renderer = ProjectRenderer::open(&project, &AppearanceSettings::default())?;
-        let edit = ExpressionEdit::new(&p, &renderer, AppearanceKind::Warp)?;
+        let mut renderer = ProjectRenderer::open(&project, &AppearanceSettings::default())?;
+        let edit = ExpressionEdit::new(&p, &mut renderer, AppearanceKind::Warp)?;
         let mut reader = FrameReader::open(&clip)?;
         let images: Vec<(usize, image::RgbImage)> = (0..frames)
             .step_by(4)

@@ -9,6 +9,7 @@
 //! a round trip through texture space) or the clip's static albedo under the SH lighting
 //! (`Albedo`, the paper's model).
 
+pub mod mouth;
 pub mod pyramid;
 
 use image::RgbImage;
@@ -16,10 +17,14 @@ use image::RgbImage;
 use crate::appearance::texture::TextureMap;
 use crate::face::Template;
 use crate::face::rig::Rig;
-use crate::face::topology::{INNER_LIP_LOWER, INNER_LIP_UPPER};
+use crate::face::topology::{LEFT_EYE_LOWER, LEFT_EYE_UPPER, RIGHT_EYE_LOWER, RIGHT_EYE_UPPER};
 use crate::fit::{Camera, Pose};
 use crate::media::color::Rect;
 use crate::render::{Lighting, Passes, ScreenMesh, pose_mesh, rasterize};
+use mouth::{
+    MouthBank, MouthDonor, MouthShape, centroid, fan_coordinates, inner_lip_loop, lip_colour,
+    outer_lip_loop, polygon_area,
+};
 use pyramid::{Plane, blend};
 
 /// Where the re-rendered face's colours come from.
@@ -55,7 +60,16 @@ pub struct FaceCompositor {
     camera: Camera,
     lighting: Lighting,
     appearance: FaceAppearance,
+    mouths: MouthBank,
 }
+
+/// While the source opens its lips at least this fraction of the target's opening, the mouth
+/// interior is the source's own.
+const OWN_INTERIOR: f32 = 0.8;
+
+/// At or below this fraction, the interior comes from the clip's mouth bank alone (between the
+/// two, the own interior and the bank's cross-fade).
+const BANK_INTERIOR: f32 = 0.5;
 
 /// Bilinear sample of `image` at pixel-centre coordinates (x, y), edges clamped.
 fn bilinear(image: &RgbImage, x: f32, y: f32) -> [f32; 3] {
@@ -76,20 +90,6 @@ fn bilinear(image: &RgbImage, x: f32, y: f32) -> [f32; 3] {
     })
 }
 
-/// The inner-lip contour as one closed loop of vertex ids (upper lip left → right, lower lip
-/// right → left).
-fn inner_lip_loop() -> Vec<usize> {
-    let mut ids: Vec<usize> = INNER_LIP_UPPER.to_vec();
-    ids.extend(
-        INNER_LIP_LOWER
-            .iter()
-            .rev()
-            .skip(1)
-            .take(INNER_LIP_LOWER.len() - 2),
-    );
-    ids
-}
-
 /// The lower and upper corners of the points' bounding box.
 fn bounds(p: &[[f32; 2]]) -> ([f32; 2], [f32; 2]) {
     p.iter().fold(
@@ -101,15 +101,6 @@ fn bounds(p: &[[f32; 2]]) -> ([f32; 2], [f32; 2]) {
             )
         },
     )
-}
-
-fn polygon_area(p: &[[f32; 2]]) -> f32 {
-    let mut a = 0.0;
-    for i in 0..p.len() {
-        let (u, v) = (p[i], p[(i + 1) % p.len()]);
-        a += u[0] * v[1] - v[0] * u[1];
-    }
-    0.5 * a.abs()
 }
 
 /// Barycentric coordinates of `q` in triangle (a, b, c), or none when degenerate.
@@ -139,7 +130,43 @@ impl FaceCompositor {
             camera,
             lighting,
             appearance,
+            mouths: MouthBank::default(),
         }
+    }
+
+    /// The compositor with a clip's mouth bank: where the target opens the lips beyond the
+    /// source, the interior comes from the bank's donors.
+    pub fn with_mouths(mut self, mouths: MouthBank) -> Self {
+        self.mouths = mouths;
+        self
+    }
+
+    /// The clip's mouth bank.
+    pub fn mouths(&self) -> &MouthBank {
+        &self.mouths
+    }
+
+    /// The mouth shape of `weights` under `pose`.
+    pub fn mouth_shape(&self, pose: &Pose, weights: &[f32]) -> MouthShape {
+        MouthShape::of(&self.rig, weights, pose)
+    }
+
+    /// A mouth donor: frame `index` (decoded as `image`) with its tracked `weights` and `pose`.
+    pub fn donor(
+        &self,
+        index: usize,
+        image: &RgbImage,
+        pose: &Pose,
+        weights: &[f32],
+    ) -> MouthDonor {
+        let shape = self.rig.shape(weights);
+        let posed = pose_mesh(&self.template, &shape, pose, &self.camera);
+        MouthDonor::new(
+            index,
+            image,
+            MouthShape::of_vertices(&shape, pose),
+            &posed.xy,
+        )
     }
 
     /// The image positions of the 468 mesh vertices with `weights` under `pose` (z: depth).
@@ -163,7 +190,8 @@ impl FaceCompositor {
     ) -> Option<Composite> {
         let (fw, fh) = frame.dimensions();
         let src = pose_mesh(&self.template, &self.rig.shape(source), pose, &self.camera);
-        let dst = pose_mesh(&self.template, &self.rig.shape(target), pose, &self.camera);
+        let target_shape = self.rig.shape(target);
+        let dst = pose_mesh(&self.template, &target_shape, pose, &self.camera);
         let uvs: &[[f32; 2]] = match &self.appearance {
             FaceAppearance::Warp => &src.xy,
             FaceAppearance::Albedo(_) => &self.template.mesh.uvs,
@@ -235,17 +263,29 @@ impl FaceCompositor {
             front.data[j * 3..j * 3 + 3].copy_from_slice(&colour);
             mask.data[j] = a;
         }
-        // The mouth layer: the source's mouth interior, warped triangle by triangle (a fan
-        // around the contour's centroid) into the target's inner-lip contour.
-        if polygon_area(&mouth_dst) > 2.0 && polygon_area(&mouth_src) > 0.5 {
-            let centre = |p: &[[f32; 2]]| {
-                let n = p.len() as f32;
-                [
-                    p.iter().map(|q| q[0]).sum::<f32>() / n,
-                    p.iter().map(|q| q[1]).sum::<f32>() / n,
-                ]
-            };
-            let (cd, cs) = (centre(&mouth_dst), centre(&mouth_src));
+        // The mouth layer: the source's own interior, warped triangle by triangle (a fan
+        // around the contour's centroid) into the target's inner-lip contour; where the target
+        // opens beyond the source, the interior retrieved from the clip's mouth bank.
+        let (area_dst, area_src) = (polygon_area(&mouth_dst), polygon_area(&mouth_src));
+        let own = if area_src > 0.5 {
+            ((area_src / area_dst.max(1e-3) - BANK_INTERIOR) / (OWN_INTERIOR - BANK_INTERIOR))
+                .clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let retrieval = (own < 1.0)
+            .then(|| {
+                self.mouths
+                    .retrieve(&MouthShape::of_vertices(&target_shape, pose))
+            })
+            .flatten();
+        let own = if retrieval.is_some() { own } else { 1.0 };
+        if area_dst > 2.0 && (area_src > 0.5 || retrieval.is_some()) {
+            let lips = retrieval.as_ref().map(|_| {
+                let outer: Vec<[f32; 2]> = outer_lip_loop().iter().map(|&i| src.xy[i]).collect();
+                lip_colour(frame, &outer, &mouth_src)
+            });
+            let (cd, cs) = (centroid(&mouth_dst), centroid(&mouth_src));
             let (lo, hi) = bounds(&mouth_dst);
             let lo_x = lo[0].floor().max(rect.x0 as f32) as usize;
             let hi_x = hi[0].ceil().min(rect.x1 as f32 - 1.0) as usize;
@@ -255,25 +295,38 @@ impl FaceCompositor {
             for y in lo_y..=hi_y {
                 for x in lo_x..=hi_x {
                     let q = [x as f32 + 0.5, y as f32 + 0.5];
-                    for t in 0..n {
-                        let (a, b) = (mouth_dst[t], mouth_dst[(t + 1) % n]);
-                        let Some(l) = barycentric(q, cd, a, b) else {
-                            continue;
-                        };
-                        if l.iter().any(|&v| v < -1e-4) {
-                            continue;
-                        }
+                    let Some((t, l)) = fan_coordinates(q, &mouth_dst, cd) else {
+                        continue;
+                    };
+                    let mut c = [0.0f32; 3];
+                    if own > 0.0 {
                         let (sa, sb) = (mouth_src[t], mouth_src[(t + 1) % n]);
                         let sx = l[0] * cs[0] + l[1] * sa[0] + l[2] * sb[0];
                         let sy = l[0] * cs[1] + l[1] * sa[1] + l[2] * sb[1];
-                        let c = bilinear(frame, sx, sy);
-                        let j = (y - rect.y0) * rw + (x - rect.x0);
-                        front.data[j * 3..j * 3 + 3].copy_from_slice(&c);
-                        mask.data[j] = 1.0;
-                        break;
+                        let s = bilinear(frame, sx, sy);
+                        c = s.map(|v| v * own);
                     }
+                    if let (Some(r), Some(lips)) = (&retrieval, lips) {
+                        let s = self.mouths.sample(r, t, l, lips);
+                        for k in 0..3 {
+                            c[k] += (1.0 - own) * s[k];
+                        }
+                    }
+                    let j = (y - rect.y0) * rw + (x - rect.x0);
+                    front.data[j * 3..j * 3 + 3].copy_from_slice(&c);
+                    mask.data[j] = 1.0;
                 }
             }
+        }
+        // The eye layers: the eyeball stays where it is (same pose, same gaze), so inside the
+        // target's lid opening each pixel shows the source's eye at the same place; where the
+        // target opens wider than the source, the eyeball is extended from just inside the
+        // source's opening, never taken from the source's lid.
+        for left in [false, true] {
+            let ring = eye_loop(left);
+            let eye_dst: Vec<[f32; 2]> = ring.iter().map(|&i| dst.xy[i]).collect();
+            let eye_src: Vec<[f32; 2]> = ring.iter().map(|&i| src.xy[i]).collect();
+            eye_layer(frame, &eye_dst, &eye_src, &rect, &mut front, &mut mask);
         }
         let blended = blend(&front, &back, &mask, LEVELS);
         let region = grow(&mask, REACH);
@@ -290,6 +343,179 @@ impl FaceCompositor {
             }
         }
         Some(Composite { rect, region })
+    }
+}
+
+/// One eye's lid contour as a closed loop of vertex ids (upper lid outer → inner corner, lower
+/// lid back); `left` is the subject's left eye.
+fn eye_loop(left: bool) -> Vec<usize> {
+    if left {
+        mouth::closed_loop(&LEFT_EYE_UPPER, &LEFT_EYE_LOWER)
+    } else {
+        mouth::closed_loop(&RIGHT_EYE_UPPER, &RIGHT_EYE_LOWER)
+    }
+}
+
+/// The lid margin's band (lashes and the wet line) as a fraction of the source opening's height
+/// in its column: upper and lower lid.
+const LID_BAND: [f32; 2] = [0.3, 0.15];
+
+/// The vertical span (top, bottom) of polygon `p` on the line x = `x`, if it crosses it.
+fn column_span(p: &[[f32; 2]], x: f32) -> Option<(f32, f32)> {
+    let mut span: Option<(f32, f32)> = None;
+    for i in 0..p.len() {
+        let (a, b) = (p[i], p[(i + 1) % p.len()]);
+        if (a[0] <= x) == (b[0] <= x) {
+            continue;
+        }
+        let y = a[1] + (x - a[0]) * (b[1] - a[1]) / (b[0] - a[0]);
+        span = Some(span.map_or((y, y), |(t, u)| (t.min(y), u.max(y))));
+    }
+    span
+}
+
+/// The iris of an open eye as a disk, found as the dark part of the lid opening, and the mean
+/// colour of the white beside it.
+struct Iris {
+    centre: [f32; 2],
+    radius: f32,
+    white: [f32; 3],
+}
+
+impl Iris {
+    /// The iris in the opening `src` of `frame`: the pixels between the lid bands darker than
+    /// halfway between their darkest and brightest; its radius half the widest dark row. None
+    /// when the opening shows no clear iris and white.
+    fn find(frame: &RgbImage, src: &[[f32; 2]]) -> Option<Iris> {
+        let (lo, hi) = bounds(src);
+        let (fw, fh) = (frame.width() as f32, frame.height() as f32);
+        let mut pixels = Vec::new();
+        for y in lo[1].max(0.0) as u32..hi[1].min(fh) as u32 {
+            for x in lo[0].max(0.0) as u32..hi[0].min(fw) as u32 {
+                let q = [x as f32 + 0.5, y as f32 + 0.5];
+                // Between the lid bands only: the lashes are dark too.
+                let Some((s0, s1)) = column_span(src, q[0]) else {
+                    continue;
+                };
+                let h = s1 - s0;
+                if q[1] > s0 + LID_BAND[0] * h && q[1] < s1 - LID_BAND[1] * h {
+                    let c = frame.get_pixel(x, y).0.map(f32::from);
+                    pixels.push((q, c, 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]));
+                }
+            }
+        }
+        let (min, max) = pixels
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(a, b), p| (a.min(p.2), b.max(p.2)));
+        if pixels.len() < 8 || max - min < 40.0 {
+            return None;
+        }
+        let cut = 0.5 * (min + max);
+        type Px = ([f32; 2], [f32; 3], f32);
+        let (dark, light): (Vec<&Px>, Vec<&Px>) = pixels.iter().partition(|p| p.2 < cut);
+        if dark.is_empty() || light.is_empty() {
+            return None;
+        }
+        let n = dark.len() as f32;
+        let centre = [
+            dark.iter().map(|p| p.0[0]).sum::<f32>() / n,
+            dark.iter().map(|p| p.0[1]).sum::<f32>() / n,
+        ];
+        let mut widest = 0.0f32;
+        for row in dark.iter().map(|p| p.0[1]) {
+            let xs = dark.iter().filter(|p| p.0[1] == row).map(|p| p.0[0]);
+            let (a, b) = xs.fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
+            widest = widest.max(b - a + 1.0);
+        }
+        let m = light.len() as f32;
+        let white = std::array::from_fn(|k| light.iter().map(|p| p.1[k]).sum::<f32>() / m);
+        Some(Iris {
+            centre,
+            radius: 0.5 * widest,
+            white,
+        })
+    }
+
+    fn covers(&self, x: f32, y: f32) -> bool {
+        (x - self.centre[0]).powi(2) + (y - self.centre[1]).powi(2) <= self.radius.powi(2)
+    }
+}
+
+/// Writes one eye's layer, column by column: the target opening `dst` shows the source frame's
+/// eye from the source opening `src`. Each lid's margin band ([`LID_BAND`]: lashes, wet line)
+/// follows its lid; between the bands the eyeball stays where it is (same pose, same gaze),
+/// and where the target opens beyond the source it is extended from the inner edge of the
+/// source's bands, never taken from the source's lid. A closed source eye (no eyeball to show)
+/// writes nothing.
+fn eye_layer(
+    frame: &RgbImage,
+    dst: &[[f32; 2]],
+    src: &[[f32; 2]],
+    rect: &Rect,
+    front: &mut Plane,
+    mask: &mut Plane,
+) {
+    if polygon_area(src) < 4.0 || polygon_area(dst) < 1.0 {
+        return;
+    }
+    let (src_lo, src_hi) = bounds(src);
+    let iris = Iris::find(frame, src);
+    let rw = rect.x1 - rect.x0;
+    let (lo, hi) = bounds(dst);
+    let x0 = lo[0].floor().max(rect.x0 as f32) as usize;
+    let x1 = (hi[0].ceil() as usize).min(rect.x1.saturating_sub(1));
+    let y0 = lo[1].floor().max(rect.y0 as f32) as usize;
+    let y1 = (hi[1].ceil() as usize).min(rect.y1.saturating_sub(1));
+    for x in x0..=x1 {
+        let qx = x as f32 + 0.5;
+        let Some((d0, d1)) = column_span(dst, qx) else {
+            continue;
+        };
+        // Beyond the source's corners the nearest column of the source opening stands in.
+        let sx = qx.clamp(src_lo[0] + 0.5, src_hi[0] - 0.5);
+        let Some((s0, s1)) = column_span(src, sx) else {
+            continue;
+        };
+        let height = s1 - s0;
+        let (mut up, mut down) = (LID_BAND[0] * height, LID_BAND[1] * height);
+        let room = (d1 - d0) / (up + down).max(1e-3);
+        if room < 1.0 {
+            // A narrower target opening than the two bands: both bands shrink alike.
+            up *= room;
+            down *= room;
+        }
+        let (inner0, inner1) = (s0 + LID_BAND[0] * height, s1 - LID_BAND[1] * height);
+        for y in y0..=y1 {
+            let qy = y as f32 + 0.5;
+            if qy < d0 || qy > d1 {
+                continue;
+            }
+            let c = if qy < d0 + up {
+                bilinear(
+                    frame,
+                    sx,
+                    s0 + (qy - d0) * LID_BAND[0] * height / up.max(1e-3),
+                )
+            } else if qy > d1 - down {
+                bilinear(
+                    frame,
+                    sx,
+                    s1 - (d1 - qy) * LID_BAND[1] * height / down.max(1e-3),
+                )
+            } else if (inner0..=inner1).contains(&qy) {
+                bilinear(frame, sx, qy)
+            } else {
+                // Uncovered eyeball: the iris continues as its disk, the white beside it.
+                let edge = qy.clamp(inner0, inner1);
+                match &iris {
+                    Some(i) if !i.covers(qx, qy) && i.covers(sx, edge) => i.white,
+                    _ => bilinear(frame, sx, edge),
+                }
+            };
+            let j = (y - rect.y0) * rw + (x - rect.x0);
+            front.data[j * 3..j * 3 + 3].copy_from_slice(&c);
+            mask.data[j] = 1.0;
+        }
     }
 }
 

@@ -70,8 +70,9 @@ impl Preview {
             .performance
             .as_ref()
             .context("the project has no tracking yet; track it first")?;
-        let renderer = ProjectRenderer::new(project, project_path, &AppearanceSettings::default())?;
-        let compositor = compositor_for(perf, &renderer, kind);
+        let mut renderer =
+            ProjectRenderer::new(project, project_path, &AppearanceSettings::default())?;
+        let compositor = compositor_for(perf, &mut renderer, kind)?;
         let video = project.verify_source(project_path)?;
         Ok(Preview {
             reader: FrameReader::open(&video)?,

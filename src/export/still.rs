@@ -21,7 +21,7 @@ use crate::track::{FaceTracker, TrackerSettings};
 
 /// The shapes of the image round trip (`moodshift rig --image`): left/right pairs move both
 /// sides at once and read as the mean of the two outputs.
-pub const ROUND_TRIP_SHAPES: [&str; 9] = [
+pub const ROUND_TRIP_SHAPES: [&str; 12] = [
     "mouthSmile",
     "mouthFrown",
     "mouthUpperUp",
@@ -31,6 +31,9 @@ pub const ROUND_TRIP_SHAPES: [&str; 9] = [
     "browInnerUp",
     "browOuterUp",
     "jawOpen",
+    "eyeSquint",
+    "eyeWide",
+    "eyeBlink",
 ];
 
 /// The ARKit slots a round-trip shape drives (`mouthSmile` → both sides).
@@ -144,8 +147,22 @@ impl StillFace {
         out
     }
 
+    /// The image positions of the mesh's vertices with `weights` (the subject's rig adapted
+    /// from `generic`), under the fitted pose.
+    pub fn project(&self, generic: &Rig, weights: &[f32]) -> Vec<[f32; 3]> {
+        let rig = transfer(&self.template, generic, &self.neutral);
+        FaceCompositor::new(
+            self.template.clone(),
+            rig,
+            self.camera,
+            self.lighting,
+            FaceAppearance::Warp,
+        )
+        .project(&self.pose, weights)
+    }
+
     /// The fitted weights with `slots` at 1.
-    fn with_slots(&self, slots: &[usize]) -> Vec<f32> {
+    pub fn with_slots(&self, slots: &[usize]) -> Vec<f32> {
         let mut target = self.weights.clone();
         for &k in slots {
             target[k] = 1.0;
@@ -274,8 +291,8 @@ pub fn calibrate_gains(
 }
 
 /// The bundled rig made from ICT-FaceKit (what `assets/face/prepare_ict_rig.sh` runs): the
-/// transfer, the eyes' weight scale on the canonical face (the compositor keeps the source's
-/// eyes, so a photo cannot show them), every other shape's in the two bundled photos — the
+/// transfer, the eyes' weight scale on the canonical face (the network reads lids in photos
+/// weakly even on posed faces, so a photo's read-back cannot set it), every other shape's in the two bundled photos — the
 /// astronaut and frame 15 of the carphone clip (closed mouth, eyes to the camera); mouthClose, a
 /// corrective of jawOpen, keeps its scale.
 pub struct PreparedRig {

@@ -9,6 +9,7 @@ use anyhow::Context;
 use image::RgbImage;
 
 use crate::appearance::clip::{AppearanceSettings, ProjectRenderer};
+use crate::composite::mouth::{MouthBank, MouthShape, choose_donors};
 use crate::composite::{Composite, FaceAppearance, FaceCompositor};
 use crate::face::Template;
 use crate::face::rig::Rig;
@@ -46,7 +47,7 @@ impl ExpressionEdit {
     /// `renderer`.
     pub fn new(
         project: &Project,
-        renderer: &ProjectRenderer,
+        renderer: &mut ProjectRenderer,
         kind: AppearanceKind,
     ) -> anyhow::Result<Self> {
         let perf = project
@@ -57,7 +58,7 @@ impl ExpressionEdit {
             .transformed
             .as_ref()
             .context("the project's transformation has not been computed")?;
-        let compositor = compositor_for(perf, renderer, kind);
+        let compositor = compositor_for(perf, renderer, kind)?;
         let frames = perf
             .frames
             .iter()
@@ -111,25 +112,45 @@ impl FrameProcessor for ExpressionEdit {
 }
 
 /// The compositor of a tracked performance: the rig adapted to its identity, its camera, the
-/// clip's lighting and the chosen appearance.
+/// clip's lighting, the chosen appearance and the clip's mouth bank (its donor frames decoded by
+/// `renderer`).
 pub fn compositor_for(
     perf: &Performance,
-    renderer: &ProjectRenderer,
+    renderer: &mut ProjectRenderer,
     kind: AppearanceKind,
-) -> FaceCompositor {
+) -> anyhow::Result<FaceCompositor> {
     let template = Template::bundled();
     let rig = Rig::for_subject(&template, &perf.identity);
     let appearance = match kind {
         AppearanceKind::Warp => FaceAppearance::Warp,
         AppearanceKind::Albedo => FaceAppearance::Albedo(renderer.appearance.albedo.clone()),
     };
-    FaceCompositor::new(
+    let compositor = FaceCompositor::new(
         template,
         rig,
         perf.camera,
         renderer.appearance.lighting,
         appearance,
-    )
+    );
+    let shapes: Vec<(usize, MouthShape)> = perf
+        .frames
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| f.presence == Presence::Tracked)
+        .filter_map(|(i, f)| Some((i, compositor.mouth_shape(f.pose.as_ref()?, &f.weights))))
+        .collect();
+    let mut donors = Vec::new();
+    for i in choose_donors(&shapes) {
+        let f = &perf.frames[i];
+        let Some(pose) = f.pose.as_ref() else {
+            continue;
+        };
+        let image = renderer
+            .decode(i)
+            .with_context(|| format!("decoding mouth donor frame {i}"))?;
+        donors.push(compositor.donor(i, &image, pose, &f.weights));
+    }
+    Ok(compositor.with_mouths(MouthBank::new(donors)))
 }
 
 /// Options of [`export_project`].
@@ -173,8 +194,8 @@ pub fn export_project(
     if transformed_now {
         project.save(project_path)?;
     }
-    let renderer = ProjectRenderer::open(project_path, &AppearanceSettings::default())?;
-    let edit = ExpressionEdit::new(&project, &renderer, options.appearance)?;
+    let mut renderer = ProjectRenderer::open(project_path, &AppearanceSettings::default())?;
+    let edit = ExpressionEdit::new(&project, &mut renderer, options.appearance)?;
     let transcode = transcode(
         &video,
         output,

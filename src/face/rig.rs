@@ -73,7 +73,7 @@ pub struct Rig {
 pub const ICT_RIG: &[u8] = include_bytes!("../../assets/face/ict_rig.bin");
 
 /// Recorded sha256 of [`ICT_RIG`].
-pub const ICT_RIG_SHA256: &str = "f9109816bc5aacb16f1c622d939e223cb7524d8d5ecd7910f817579821130533";
+pub const ICT_RIG_SHA256: &str = "3fc491b9c15a40dff58e17a706463d85fa20147ed3464ee582656bed6613f7cd";
 
 /// Rounds of local relaxation [`Rig::shape`] tries on a folded patch before it scales the
 /// whole combination.
