@@ -421,12 +421,16 @@ impl Iris {
             dark.iter().map(|p| p.0[0]).sum::<f32>() / n,
             dark.iter().map(|p| p.0[1]).sum::<f32>() / n,
         ];
-        let mut widest = 0.0f32;
-        for row in dark.iter().map(|p| p.0[1]) {
-            let xs = dark.iter().filter(|p| p.0[1] == row).map(|p| p.0[0]);
-            let (a, b) = xs.fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
-            widest = widest.max(b - a + 1.0);
+        // Each row's dark extent, rows keyed by their pixel centre.
+        let mut rows: std::collections::BTreeMap<i32, (f32, f32)> = Default::default();
+        for p in &dark {
+            let e = rows.entry(p.0[1] as i32).or_insert((f32::MAX, f32::MIN));
+            *e = (e.0.min(p.0[0]), e.1.max(p.0[0]));
         }
+        let widest = rows
+            .values()
+            .map(|(a, b)| b - a + 1.0)
+            .fold(0.0f32, f32::max);
         let m = light.len() as f32;
         let white = std::array::from_fn(|k| light.iter().map(|p| p.1[k]).sum::<f32>() / m);
         Some(Iris {
