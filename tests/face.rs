@@ -393,6 +393,29 @@ fn the_rig_script_reproduces_the_bundled_rig() {
     assert!(r.blink_gap.1 < 1e-3);
     let bytes = rig::encode_deltas(&prepared.deltas).unwrap();
     assert_eq!(moodshift::track::asset_sha256(&bytes), rig::ICT_RIG_SHA256);
+    // The teeth script (examples/prepare_ict_teeth.rs) reproduces the bundled teeth.
+    let out = std::env::temp_dir().join(format!("moodshift-teeth-{}.bin", std::process::id()));
+    let status = std::process::Command::new(env!("CARGO"))
+        .args([
+            "run",
+            "--release",
+            "--quiet",
+            "--example",
+            "prepare_ict_teeth",
+            "--",
+        ])
+        .arg(&ict)
+        .arg(&out)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let teeth = std::fs::read(&out).unwrap();
+    std::fs::remove_file(&out).unwrap();
+    assert_eq!(
+        moodshift::track::asset_sha256(&teeth),
+        moodshift::face::teeth::ICT_TEETH_SHA256
+    );
 }
 
 #[test]

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# Makes assets/face/ict_rig.bin from ICT-FaceKit's compact extract (default
+# Makes assets/face/ict_rig.bin and ict_teeth.bin from ICT-FaceKit's compact extract (default
 # ../shared/face/ict-facekit; MIT, see NOTICE): the 53 scanned expressions transferred onto
 # MediaPipe's canonical mesh by moodshift's own code (src/face/ict.rs, examples/prepare_ict_rig.rs),
 # their weight scale set with MediaPipe's blendshape network (src/export/still.rs). Checks the
 # inputs' sha256, prints the registration report and the output's sha256 (recorded in
-# src/face/rig.rs as ICT_RIG_SHA256).
+# src/face/rig.rs as ICT_RIG_SHA256); then the teeth rows (examples/prepare_ict_teeth.rs,
+# sha256 recorded in src/face/teeth.rs as ICT_TEETH_SHA256).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 ict="${1:-../shared/face/ict-facekit}"
@@ -17,3 +18,4 @@ SUMS
 )
 cmp -s "$ict/LICENSE" assets/face/LICENSE.ict-facekit
 cargo run --release --quiet --example prepare_ict_rig -- "$ict" assets/face/ict_rig.bin
+cargo run --release --quiet --example prepare_ict_teeth -- "$ict" assets/face/ict_teeth.bin

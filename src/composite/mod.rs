@@ -9,6 +9,7 @@
 //! a round trip through texture space) or the clip's static albedo under the SH lighting
 //! (`Albedo`, the paper's model).
 
+pub mod interior;
 pub mod mouth;
 pub mod pyramid;
 
@@ -21,6 +22,7 @@ use crate::face::topology::{LEFT_EYE_LOWER, LEFT_EYE_UPPER, RIGHT_EYE_LOWER, RIG
 use crate::fit::{Camera, Pose};
 use crate::media::color::Rect;
 use crate::render::{Lighting, Passes, ScreenMesh, pose_mesh, rasterize};
+use interior::MouthInterior;
 use mouth::{
     MouthBank, MouthDonor, MouthShape, centroid, fan_coordinates, inner_lip_loop, lip_colour,
     outer_lip_loop, polygon_area,
@@ -61,6 +63,7 @@ pub struct FaceCompositor {
     lighting: Lighting,
     appearance: FaceAppearance,
     mouths: MouthBank,
+    interior: MouthInterior,
 }
 
 /// While the source opens its lips at least this fraction of the target's opening, the mouth
@@ -70,6 +73,19 @@ const OWN_INTERIOR: f32 = 0.8;
 /// At or below this fraction, the interior comes from the clip's mouth bank alone (between the
 /// two, the own interior and the bank's cross-fade).
 const BANK_INTERIOR: f32 = 0.5;
+
+/// Without a bank donor, the source's own interior is kept while it opens at least twice this
+/// fraction of the target's opening, and gives way to the synthesised one down to this fraction.
+const SYNTH_INTERIOR: f32 = 0.25;
+
+/// The bank's donor is used alone while it opens at least the second fraction of the target's
+/// opening, not at all below the first (the synthesised interior fills the rest).
+const DONOR_OPENING: [f32; 2] = [0.4, 0.6];
+
+/// Mean of `depth` over the vertices `ids`.
+fn lips_depth(depth: &[f32], ids: &[usize]) -> f32 {
+    ids.iter().map(|&i| depth[i]).sum::<f32>() / ids.len().max(1) as f32
+}
 
 /// Bilinear sample of `image` at pixel-centre coordinates (x, y), edges clamped.
 fn bilinear(image: &RgbImage, x: f32, y: f32) -> [f32; 3] {
@@ -124,6 +140,7 @@ impl FaceCompositor {
         lighting: Lighting,
         appearance: FaceAppearance,
     ) -> Self {
+        let interior = MouthInterior::new(&template.mesh.positions, &rig.neutral[..468]);
         FaceCompositor {
             template,
             rig,
@@ -131,6 +148,7 @@ impl FaceCompositor {
             lighting,
             appearance,
             mouths: MouthBank::default(),
+            interior,
         }
     }
 
@@ -265,25 +283,44 @@ impl FaceCompositor {
         }
         // The mouth layer: the source's own interior, warped triangle by triangle (a fan
         // around the contour's centroid) into the target's inner-lip contour; where the target
-        // opens beyond the source, the interior retrieved from the clip's mouth bank.
+        // opens beyond the source, the interior retrieved from the clip's mouth bank, or, when
+        // the bank has no donor open enough, the synthesised one (teeth in a dark cavity).
         let (area_dst, area_src) = (polygon_area(&mouth_dst), polygon_area(&mouth_src));
-        let own = if area_src > 0.5 {
-            ((area_src / area_dst.max(1e-3) - BANK_INTERIOR) / (OWN_INTERIOR - BANK_INTERIOR))
-                .clamp(0.0, 1.0)
+        // The source's own interior while it opens enough of the target's opening (a ramp from
+        // `lo` to `hi` of its area): against a bank donor the own interior gives way early
+        // ([BANK_INTERIOR, OWN_INTERIOR]); against the synthesised one it is kept stretched
+        // much further ([SYNTH_INTERIOR, 2 SYNTH_INTERIOR]: a photo's real teeth beat
+        // rendered ones).
+        let ratio = if area_src > 0.5 {
+            area_src / area_dst.max(1e-3)
         } else {
             0.0
         };
-        let retrieval = (own < 1.0)
-            .then(|| {
-                self.mouths
-                    .retrieve(&MouthShape::of_vertices(&target_shape, pose))
-            })
-            .flatten();
-        let own = if retrieval.is_some() { own } else { 1.0 };
-        if area_dst > 2.0 && (area_src > 0.5 || retrieval.is_some()) {
-            let lips = retrieval.as_ref().map(|_| {
-                let outer: Vec<[f32; 2]> = outer_lip_loop().iter().map(|&i| src.xy[i]).collect();
-                lip_colour(frame, &outer, &mouth_src)
+        let ramp = |lo: f32, hi: f32| ((ratio - lo) / (hi - lo)).clamp(0.0, 1.0);
+        let own_vs_bank = ramp(BANK_INTERIOR, OWN_INTERIOR);
+        let own_vs_synth = ramp(SYNTH_INTERIOR, 2.0 * SYNTH_INTERIOR);
+        if area_dst > 2.0 {
+            let target_mouth = MouthShape::of_vertices(&target_shape, pose);
+            let retrieval = (own_vs_bank < 1.0)
+                .then(|| self.mouths.retrieve(&target_mouth))
+                .flatten();
+            // How far the bank can be trusted: fully while its best donor opens at least
+            // DONOR_OPENING[1] of the target's opening, not below DONOR_OPENING[0].
+            let trust = retrieval.as_ref().map_or(0.0, |r| {
+                let opening = self.mouths.donors()[r.donors[0].0].shape.area()
+                    / target_mouth.area().max(1e-6);
+                ((opening - DONOR_OPENING[0]) / (DONOR_OPENING[1] - DONOR_OPENING[0]))
+                    .clamp(0.0, 1.0)
+            });
+            let own = trust * own_vs_bank + (1.0 - trust) * own_vs_synth;
+            let bank = trust * (1.0 - own_vs_bank);
+            let synthesised = (1.0 - trust) * (1.0 - own_vs_synth);
+            let outer: Vec<[f32; 2]> = outer_lip_loop().iter().map(|&i| src.xy[i]).collect();
+            let lips = (own < 1.0).then(|| lip_colour(frame, &outer, &mouth_src));
+            let teeth = (synthesised > 0.0).then(|| {
+                let lip_depth = lips_depth(&dst.depth, &inner_lip_loop());
+                self.interior
+                    .render(target, pose, &self.camera, (fw, fh), lip_depth)
             });
             let (cd, cs) = (centroid(&mouth_dst), centroid(&mouth_src));
             let (lo, hi) = bounds(&mouth_dst);
@@ -292,8 +329,9 @@ impl FaceCompositor {
             let lo_y = lo[1].floor().max(rect.y0 as f32) as usize;
             let hi_y = hi[1].ceil().min(rect.y1 as f32 - 1.0) as usize;
             let n = mouth_dst.len();
-            for y in lo_y..=hi_y {
-                for x in lo_x..=hi_x {
+            for x in lo_x..=hi_x {
+                let column = column_span(&mouth_dst, x as f32 + 0.5);
+                for y in lo_y..=hi_y {
                     let q = [x as f32 + 0.5, y as f32 + 0.5];
                     let Some((t, l)) = fan_coordinates(q, &mouth_dst, cd) else {
                         continue;
@@ -306,10 +344,20 @@ impl FaceCompositor {
                         let s = bilinear(frame, sx, sy);
                         c = s.map(|v| v * own);
                     }
-                    if let (Some(r), Some(lips)) = (&retrieval, lips) {
+                    if let (Some(r), Some(lips)) = (&retrieval, lips)
+                        && bank > 0.0
+                    {
                         let s = self.mouths.sample(r, t, l, lips);
                         for k in 0..3 {
-                            c[k] += (1.0 - own) * s[k];
+                            c[k] += bank * s[k];
+                        }
+                    }
+                    if let (Some(teeth), Some(lips)) = (&teeth, lips) {
+                        let down = column
+                            .map_or(0.5, |(top, bottom)| (q[1] - top) / (bottom - top).max(1e-3));
+                        let s = teeth.colour(x as u32, y as u32, down, lips, &self.lighting);
+                        for k in 0..3 {
+                            c[k] += synthesised * s[k];
                         }
                     }
                     let j = (y - rect.y0) * rw + (x - rect.x0);

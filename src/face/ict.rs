@@ -31,10 +31,22 @@ use nalgebra::Vector3;
 use super::deform::Deformer;
 use super::identity::{Similarity, align};
 use super::rig::{ARKIT, NO_GEOMETRY};
+use super::teeth::{JAW_SHAPES, Teeth};
 use super::topology::{self, Template};
 
 /// Vertices 0 … 9408 are ICT's face (the rest: head, neck, mouth socket, eyes, teeth).
 pub const FACE_VERTICES: usize = 9409;
+
+/// ICT's mouth interior: gums and tongue (vertices 14 062 … 17 038), then the teeth
+/// (17 039 … 21 450).
+pub const MOUTH_VERTICES: std::ops::Range<usize> = 14_062..21_451;
+
+/// The first of ICT's teeth vertices.
+pub const FIRST_TOOTH: usize = 17_039;
+
+/// Interior triangles facing back more steeply than this (normal z, frontal view) are left out:
+/// the tongue side of the teeth and the back of the gums never show through the lips.
+const TEETH_MIN_FACING: f64 = -0.5;
 
 /// MediaPipe landmark for each of the 68 Multi-PIE landmarks (jaw 0–16, brows 17–26, nose
 /// 27–35, eyes 36–47, outer lips 48–59, inner lips 60–67).
@@ -440,6 +452,8 @@ pub struct TransferReport {
 pub struct Transfer {
     /// 52 × 468 deltas.
     pub deltas: Vec<Vec<[f32; 3]>>,
+    /// ICT's teeth rows behind the canonical lips.
+    pub teeth: Teeth,
     /// Measurements of the registration.
     pub report: TransferReport,
 }
@@ -762,7 +776,30 @@ pub fn transfer(ict: &IctModel, template: &Template) -> Result<Transfer, String>
             )
         })
         .collect();
+    // The teeth, moved with the lips from ICT's mouth onto the canonical one (the registration's
+    // mean displacement over the lip vertices).
+    let lip_vertices: Vec<usize> = topology::OUTER_LIP_UPPER
+        .iter()
+        .chain(&topology::OUTER_LIP_LOWER)
+        .chain(&topology::INNER_LIP_UPPER)
+        .chain(&topology::INNER_LIP_LOWER)
+        .copied()
+        .collect();
+    let shift = lip_vertices
+        .iter()
+        .map(|&i| canonical[i] - registered[i])
+        .sum::<Vector3<f64>>()
+        / lip_vertices.len() as f64;
+    let jaw_deltas: Vec<Vec<Vector3<f64>>> = JAW_SHAPES
+        .iter()
+        .map(|&name| {
+            let scale = if name == "jawOpen" { 1.0 - pj } else { 1.0 };
+            shape(name).map(|d| d.iter().map(|v| v * scale).collect())
+        })
+        .collect::<Result<_, _>>()?;
+    let teeth = teeth_rows(ict, &aligned, &jaw, pj, shift, &jaw_deltas);
     Ok(Transfer {
+        teeth,
         deltas: deltas
             .iter()
             .map(|d| {
@@ -786,6 +823,51 @@ pub fn transfer(ict: &IctModel, template: &Template) -> Result<Transfer, String>
             jaw_contour: stats(&contour_errors),
         },
     })
+}
+
+/// ICT's teeth, gums and tongue (`aligned`: its vertices after the similarity) posed with the
+/// lower jaw at the opening `pj` of the canonical neutral, moved by `shift`; back-facing
+/// triangles dropped, vertices renumbered; `jaw_deltas` (per [`JAW_SHAPES`], over all ICT
+/// vertices) kept for them.
+fn teeth_rows(
+    ict: &IctModel,
+    aligned: &[Vector3<f64>],
+    jaw: &[Vector3<f64>],
+    pj: f64,
+    shift: Vector3<f64>,
+    jaw_deltas: &[Vec<Vector3<f64>>],
+) -> Teeth {
+    let at = |v: usize| aligned[v] + jaw[v] * pj + shift;
+    let mut triangles: Vec<[usize; 3]> = Vec::new();
+    for p in &ict.polygons {
+        if p.len() < 3 || !p.iter().all(|v| MOUTH_VERTICES.contains(v)) {
+            continue;
+        }
+        for k in 1..p.len() - 1 {
+            let t = [p[0], p[k], p[k + 1]];
+            let n = (at(t[1]) - at(t[0])).cross(&(at(t[2]) - at(t[0])));
+            if n.norm() > 0.0 && n.z / n.norm() >= TEETH_MIN_FACING {
+                triangles.push(t);
+            }
+        }
+    }
+    let mut id = BTreeMap::new();
+    for &v in triangles.iter().flatten() {
+        let next = id.len() as u32;
+        id.entry(v).or_insert(next);
+    }
+    let mut order: Vec<(usize, u32)> = id.iter().map(|(&v, &i)| (v, i)).collect();
+    order.sort_by_key(|&(_, i)| i);
+    let f = |p: Vector3<f64>| [p.x as f32, p.y as f32, p.z as f32];
+    Teeth {
+        positions: order.iter().map(|&(v, _)| f(at(v))).collect(),
+        enamel: order.iter().map(|&(v, _)| v >= FIRST_TOOTH).collect(),
+        triangles: triangles.iter().map(|t| t.map(|v| id[&v])).collect(),
+        jaw: jaw_deltas
+            .iter()
+            .map(|d| order.iter().map(|&(v, _)| f(d[v])).collect())
+            .collect(),
+    }
 }
 
 /// Smallest normal cosine (against the neutral) a transferred shape may leave on any triangle.

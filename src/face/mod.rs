@@ -10,6 +10,7 @@ pub mod ict;
 pub mod identity;
 pub mod rig;
 pub mod sheet;
+pub mod teeth;
 pub mod topology;
 pub mod transfer;
 

@@ -67,6 +67,12 @@ pub const NOSE_TIP: usize = 1;
 /// Chin.
 pub const CHIN: usize = 152;
 
+/// The nose base (subnasale and the nostrils' lower rims): rigid with the upper teeth.
+pub const NOSE_BASE: [usize; 3] = [2, 97, 326];
+
+/// The outer eye corners (subject's right, left).
+pub const OUTER_EYE_CORNERS: (usize, usize) = (33, 263);
+
 fn union(parts: &[&[usize]]) -> BTreeSet<usize> {
     parts.iter().flat_map(|p| p.iter().copied()).collect()
 }
