@@ -3,11 +3,9 @@
 //! and the lower row with the target's jaw, lit by the clip's SH lighting, in a dark cavity that
 //! lightens toward the tongue and lies in the upper lip's shadow.
 
-use nalgebra::Vector3;
-
 use crate::face::teeth::Teeth;
 use crate::fit::{Camera, Pose};
-use crate::render::{Lighting, Passes, ScreenMesh, rasterize, vertex_normals};
+use crate::render::{Lighting, Passes, ScreenMesh, pose_points, rasterize, vertex_normals};
 
 /// Enamel's colour (0 … 1) under the frame's light; the light's level is the lit skin's
 /// luminance over [`SKIN_LUMA`] (the lighting carries the skin's albedo, and darker skin does
@@ -60,22 +58,7 @@ impl MouthInterior {
         (width, height): (u32, u32),
         lip_depth: f32,
     ) -> TeethLayer {
-        let r = pose.rotation();
-        let t = pose.translation();
-        let cam: Vec<Vector3<f64>> = self
-            .teeth
-            .shape(weights)
-            .iter()
-            .map(|p| r * Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) + t)
-            .collect();
-        let xy: Vec<[f32; 2]> = cam
-            .iter()
-            .map(|p| {
-                let q = camera.project(p);
-                [q.x as f32, q.y as f32]
-            })
-            .collect();
-        let depth: Vec<f32> = cam.iter().map(|p| (-p.z) as f32).collect();
+        let (cam, xy, depth) = pose_points(&self.teeth.shape(weights), pose, camera);
         let normals: Vec<[f32; 3]> = vertex_normals(&cam, &self.teeth.triangles)
             .iter()
             .map(|n| [n.x as f32, n.y as f32, n.z as f32])

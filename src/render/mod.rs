@@ -40,6 +40,30 @@ pub struct PosedMesh {
     pub normals: Vec<[f32; 3]>,
 }
 
+/// Points (cm, model frame) under `pose`: their camera-frame positions, image positions (pixels)
+/// and camera depths.
+pub fn pose_points(
+    points: &[[f32; 3]],
+    pose: &Pose,
+    camera: &Camera,
+) -> (Vec<Vector3<f64>>, Vec<[f32; 2]>, Vec<f32>) {
+    let r = pose.rotation();
+    let t = pose.translation();
+    let cam: Vec<Vector3<f64>> = points
+        .iter()
+        .map(|p| r * Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) + t)
+        .collect();
+    let xy = cam
+        .iter()
+        .map(|p| {
+            let q = camera.project(p);
+            [q.x as f32, q.y as f32]
+        })
+        .collect();
+    let depth = cam.iter().map(|p| (-p.z) as f32).collect();
+    (cam, xy, depth)
+}
+
 /// Poses and projects the mesh `shape` (at least 468 points, cm, model frame).
 pub fn pose_mesh(
     template: &Template,
@@ -47,26 +71,15 @@ pub fn pose_mesh(
     pose: &Pose,
     camera: &Camera,
 ) -> PosedMesh {
-    let r = pose.rotation();
-    let t = pose.translation();
-    let cam: Vec<Vector3<f64>> = shape[..468]
-        .iter()
-        .map(|p| r * Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) + t)
-        .collect();
+    let (cam, xy, depth) = pose_points(&shape[..468], pose, camera);
     let normals = vertex_normals(&cam, &template.triangles);
     // The canonical mesh winds its triangles so that normals face out of the face; make sure of
     // it at the nose tip, which always faces the camera more than away from it.
     let nose = crate::face::topology::NOSE_TIP;
     let flip = normals[nose].dot(&-cam[nose]) < 0.0;
     PosedMesh {
-        xy: cam
-            .iter()
-            .map(|p| {
-                let q = camera.project(p);
-                [q.x as f32, q.y as f32]
-            })
-            .collect(),
-        depth: cam.iter().map(|p| (-p.z) as f32).collect(),
+        xy,
+        depth,
         normals: normals
             .iter()
             .map(|n| {
