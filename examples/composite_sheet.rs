@@ -1,6 +1,7 @@
-//! Close-up contact sheet of the compositor's eyes and mouth on the bundled astronaut photo:
-//! per row one target expression (the bundled neutral → X model on the fitted weights), as
-//! source eyes | target eyes | source mouth | target mouth, 4× enlarged.
+//! Close-up contact sheet of the compositor's eyes and mouth on the bundled astronaut photo
+//! (her mouth open in a smile) and the bundled carphone clip's frame 15 (mouth closed): per row
+//! one target expression (the bundled neutral → X model on the fitted weights), as source eyes |
+//! target eyes | source mouth | target mouth, enlarged 4× (astronaut) and 8× (carphone).
 //!
 //! `cargo run --release --example composite_sheet -- docs/composite_sheet.png`
 
@@ -29,15 +30,15 @@ fn boxed(points: &[[f32; 3]], ids: &[usize], pad: f32) -> (u32, u32, u32, u32) {
     )
 }
 
-fn main() -> anyhow::Result<()> {
-    let out = std::env::args()
-        .nth(1)
-        .unwrap_or_else(|| "composite_sheet.png".into());
-    let net = BlendshapeNet::load().map_err(anyhow::Error::msg)?;
-    let rig = Rig::canonical(&Template::bundled());
-    let image = image::open(moodshift::samples::astronaut())?.to_rgb8();
-    let face = StillFace::analyse(image, &net, &rig)?;
-    let points = face.project(&rig, &face.weights);
+/// The sheet of one face: rows happy, surprised, angry; tiles enlarged `zoom` times.
+fn sheet_for(
+    image: RgbImage,
+    zoom: u32,
+    net: &BlendshapeNet,
+    rig: &Rig,
+) -> anyhow::Result<RgbImage> {
+    let face = StillFace::analyse(image, net, rig)?;
+    let points = face.project(rig, &face.weights);
     let eyes: Vec<usize> = RIGHT_EYE_UPPER
         .iter()
         .chain(&LEFT_EYE_UPPER)
@@ -48,15 +49,16 @@ fn main() -> anyhow::Result<()> {
         .chain(&OUTER_LIP_LOWER)
         .copied()
         .collect();
-    let eye_box = boxed(&points, &eyes, 14.0);
-    let mouth_box = boxed(&points, &lips, 8.0);
+    let pad = 56.0 / zoom as f32;
+    let eye_box = boxed(&points, &eyes, pad);
+    let mouth_box = boxed(&points, &lips, pad / 1.75);
     let crop = |img: &RgbImage, b: (u32, u32, u32, u32)| {
         let c = imageops::crop_imm(img, b.0, b.1, b.2, b.3).to_image();
-        imageops::resize(&c, b.2 * 4, b.3 * 4, imageops::FilterType::Nearest)
+        imageops::resize(&c, b.2 * zoom, b.3 * zoom, imageops::FilterType::Nearest)
     };
     let rows = [Expression::Happy, Expression::Surprised, Expression::Angry];
-    let (ew, mw) = (eye_box.2 * 4, mouth_box.2 * 4);
-    let row_h = eye_box.3.max(mouth_box.3) * 4;
+    let (ew, mw) = (eye_box.2 * zoom, mouth_box.2 * zoom);
+    let row_h = eye_box.3.max(mouth_box.3) * zoom;
     let mut sheet = RgbImage::from_pixel(
         2 * ew + 2 * mw + 12,
         rows.len() as u32 * (row_h + 4),
@@ -67,7 +69,7 @@ fn main() -> anyhow::Result<()> {
             .route(Expression::Neutral, *e)
             .map_err(anyhow::Error::msg)?;
         let target = route.map(&face.weights);
-        let edited = face.compose(&rig, &target);
+        let edited = face.compose(rig, &target);
         let y = r as u32 * (row_h + 4);
         let tiles = [
             crop(face.image(), eye_box),
@@ -81,6 +83,31 @@ fn main() -> anyhow::Result<()> {
             x += t.width() + 4;
         }
         println!("row {}: {e}", r + 1);
+    }
+    Ok(sheet)
+}
+
+fn main() -> anyhow::Result<()> {
+    let out = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "composite_sheet.png".into());
+    let net = BlendshapeNet::load().map_err(anyhow::Error::msg)?;
+    let rig = Rig::canonical(&Template::bundled());
+    let astronaut = image::open(moodshift::samples::astronaut())?.to_rgb8();
+    let carphone = moodshift::media::decode::FrameReader::open(&moodshift::samples::carphone())?
+        .frame(15)?
+        .image;
+    let sheets = [
+        sheet_for(astronaut, 4, &net, &rig)?,
+        sheet_for(carphone, 8, &net, &rig)?,
+    ];
+    let width = sheets.iter().map(RgbImage::width).max().unwrap_or(1);
+    let height = sheets.iter().map(|s| s.height() + 8).sum();
+    let mut sheet = RgbImage::from_pixel(width, height, [255; 3].into());
+    let mut y = 0;
+    for s in &sheets {
+        imageops::replace(&mut sheet, s, 0, i64::from(y));
+        y += s.height() + 8;
     }
     sheet.save(&out)?;
     println!("wrote {out}: source eyes | target eyes | source mouth | target mouth");

@@ -266,7 +266,7 @@ fn a_mouth_opened_beyond_the_source_shows_an_interior_from_the_clip_without_flic
     let outer = outer_lip_loop();
     let (mut with_bank, mut without, mut frames) = (0.0f32, 0.0f32, 0usize);
     let (mut out_colours, mut src_colours, mut own_colours) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut inner_out, mut inner_own) = (Vec::new(), Vec::new());
+    let (mut inner_out, mut inner_own, mut inner_src) = (Vec::new(), Vec::new(), Vec::new());
     for n in 0..perf.frames.len() {
         let f = &perf.frames[n];
         let Some(pose) = f.pose.as_ref() else {
@@ -286,6 +286,7 @@ fn a_mouth_opened_beyond_the_source_shows_an_interior_from_the_clip_without_flic
         out_colours.push(loop_colour(&out, &target_mesh, &outer));
         src_colours.push(loop_colour(&original, &source_mesh, &outer));
         inner_out.push(loop_colour(&out, &target_mesh, &lips));
+        inner_src.push(loop_colour(&original, &source_mesh, &lips));
         let mut plain = original.clone();
         own_only
             .compose(&mut plain, pose, &f.weights, &target)
@@ -312,10 +313,10 @@ fn a_mouth_opened_beyond_the_source_shows_an_interior_from_the_clip_without_flic
     );
     assert!(frames >= 10);
     assert!(with_bank >= 0.7, "{with_bank}");
-    // No interior switch flicker: the interior's colour changes from frame to frame no more
-    // than the source's own interior warped into the same contour (which never switches). The
-    // whole mouth region is reported beside the source's: the composite of a mouth held open
-    // moves more than the source's (docs/COMPOSITE.md).
+    // No interior switch flicker (issue 18): the interior's colour changes from frame to frame
+    // no more than the source's own interior does. The source's own interior warped into the
+    // same contour (which never switches) is reported beside it, and the whole mouth region
+    // beside the source's: a mouth held open moves more than the source's (docs/COMPOSITE.md).
     let jitter = |c: &[[f32; 3]]| {
         c.windows(2)
             .map(|w| (0..3).map(|k| (w[1][k] - w[0][k]).abs()).sum::<f32>() / 3.0)
@@ -328,9 +329,163 @@ fn a_mouth_opened_beyond_the_source_shows_an_interior_from_the_clip_without_flic
         jitter(&own_colours),
         jitter(&src_colours)
     );
-    let (bank_jitter, own_jitter) = (jitter(&inner_out), jitter(&inner_own));
+    let (bank_jitter, own_jitter, src_jitter) =
+        (jitter(&inner_out), jitter(&inner_own), jitter(&inner_src));
     eprintln!(
-        "interior colour change per frame: output {bank_jitter:.2}, own interior only {own_jitter:.2}"
+        "interior colour change per frame: output {bank_jitter:.2}, own interior only \
+         {own_jitter:.2}, source {src_jitter:.2}"
     );
-    assert!(bank_jitter <= own_jitter, "{bank_jitter} vs {own_jitter}");
+    assert!(bank_jitter <= src_jitter, "{bank_jitter} vs {src_jitter}");
+}
+
+/// Re-tracked inner-lip gap (centres 13–14) over the interocular distance (eye corners 33–263).
+fn relative_gap(points: &[[f32; 3]]) -> f32 {
+    let d = |a: usize, b: usize| {
+        ((points[a][0] - points[b][0]).powi(2) + (points[a][1] - points[b][1]).powi(2)).sqrt()
+    };
+    d(13, 14) / d(33, 263).max(1.0)
+}
+
+fn pearson(a: &[f32], b: &[f32]) -> f32 {
+    let n = a.len() as f32;
+    let (ma, mb) = (a.iter().sum::<f32>() / n, b.iter().sum::<f32>() / n);
+    let cov: f32 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f32 = a.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f32 = b.iter().map(|y| (y - mb).powi(2)).sum();
+    cov / (va * vb).sqrt().max(1e-12)
+}
+
+/// Issue 18's mouth acceptance on the dev talking clips (skipped without `../shared/media`),
+/// through the real export (neutral → surprised, which opens the jaw): the output re-tracked by
+/// our tracker against the input re-tracked the same way.
+#[test]
+fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() {
+    use moodshift::composite::mouth::{inner_lip_loop, outer_lip_loop};
+    use moodshift::export::video::compositor_for;
+    use moodshift::track::{FaceTracker, TrackerSettings};
+    const TOUCH: f32 = 0.01;
+    let mut failures: Vec<String> = Vec::new();
+    let mut closures = (0usize, 0usize);
+    for clip in [
+        "talking/liveportrait_d20.mp4",
+        "mead/W009_front_neutral_level1_001.mp4",
+    ] {
+        let Some(clip) = common::shared_media(clip) else {
+            eprintln!("skipped: ../shared/media is absent");
+            return;
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let video = dir.path().join("clip.mp4");
+        std::fs::copy(&clip, &video).unwrap();
+        let path = dir.path().join("clip.ron");
+        Project::new(&video, &path, Default::default())
+            .unwrap()
+            .save(&path)
+            .unwrap();
+        track_project(&path, &|_, _| {}, &AtomicBool::new(false)).unwrap();
+        let mut project = Project::load(&path).unwrap();
+        let frames = project.video.frames;
+        project
+            .segments
+            .push(Segment::new(0, frames, "surprised").from_source("neutral"));
+        project.save(&path).unwrap();
+        let out = dir.path().join("out.mp4");
+        export_project(&path, &out, ModelSet::bundled(), &options()).unwrap();
+        let project = Project::load(&path).unwrap();
+        let perf = project.performance.as_ref().unwrap();
+        let targets = &project.transformed.as_ref().unwrap().frames;
+        let mut renderer = ProjectRenderer::open(&path, &AppearanceSettings::default()).unwrap();
+        let compositor = compositor_for(perf, &mut renderer, AppearanceKind::Warp).unwrap();
+        let (mut input, mut output) = (
+            FrameReader::open(&video).unwrap(),
+            FrameReader::open(&out).unwrap(),
+        );
+        let settings = TrackerSettings::default();
+        let (mut in_tracker, mut out_tracker) = (
+            FaceTracker::new(settings).unwrap(),
+            FaceTracker::new(settings).unwrap(),
+        );
+        let (lips, outer) = (inner_lip_loop(), outer_lip_loop());
+        let (mut gaps_in, mut gaps_out) = (Vec::new(), Vec::new());
+        let (mut colours_in, mut colours_out) = (Vec::new(), Vec::new());
+        let (mut opened, mut opened_seen) = (0usize, 0.0f32);
+        let (mut interior_in, mut interior_out) = (Vec::new(), Vec::new());
+        for (n, (f, target)) in perf.frames.iter().zip(targets).enumerate() {
+            let (a, b) = (
+                input.frame(n).unwrap().image,
+                output.frame(n).unwrap().image,
+            );
+            let (Some(pose), Some(seen_in), Some(seen_out)) = (
+                f.pose.as_ref(),
+                in_tracker.track(&a).unwrap(),
+                out_tracker.track(&b).unwrap(),
+            ) else {
+                continue;
+            };
+            gaps_in.push(relative_gap(&seen_in.points));
+            gaps_out.push(relative_gap(&seen_out.points));
+            let source_mesh = compositor.project(pose, &f.weights);
+            let target_mesh = compositor.project(pose, target);
+            colours_in.push(loop_colour(&a, &source_mesh, &outer));
+            colours_out.push(loop_colour(&b, &target_mesh, &outer));
+            interior_in.push(loop_colour(&a, &source_mesh, &lips));
+            interior_out.push(loop_colour(&b, &target_mesh, &lips));
+            // Frames whose target parts the lips (at least 5 % of the interocular distance, 3 mm,
+            // at the centre: below that the lip term holds a closure and the corners' slit shows
+            // the source's lip line) by 1.3 times the source's opening or more.
+            let wanted = loop_area(&target_mesh, &lips);
+            if wanted >= 1.3 * loop_area(&source_mesh, &lips) && relative_gap(&target_mesh) >= 0.05
+            {
+                opened += 1;
+                opened_seen += loop_area(&seen_out.points, &lips) / wanted;
+            }
+        }
+        let name = clip.file_name().unwrap().to_string_lossy();
+        // Closures: frames whose re-tracked lips touch (a gap of at most 1 % of the
+        // interocular distance, 0.6 mm) in the input, and whether they do in the output.
+        let touching: Vec<usize> = (0..gaps_in.len())
+            .filter(|&i| gaps_in[i] <= TOUCH)
+            .collect();
+        let kept = touching.iter().filter(|&&i| gaps_out[i] <= TOUCH).count();
+        closures.0 += touching.len();
+        closures.1 += kept;
+        let r = pearson(&gaps_in, &gaps_out);
+        let jitter = |c: &[[f32; 3]]| {
+            c.windows(2)
+                .map(|w| (0..3).map(|k| (w[1][k] - w[0][k]).abs()).sum::<f32>() / 3.0)
+                .sum::<f32>()
+                / (c.len() - 1) as f32
+        };
+        let (jitter_in, jitter_out) = (jitter(&colours_in), jitter(&colours_out));
+        let (inner_in, inner_out) = (jitter(&interior_in), jitter(&interior_out));
+        let opened_seen = opened_seen / opened.max(1) as f32;
+        eprintln!(
+            "{name}: lips touching in {} frames, still touching in {kept}; opening r {r:.3}; \
+             {opened} frames opened ≥ 1.3× the source, re-tracked area {:.0} % of the target's; \
+             colour change per frame: interior {inner_out:.2} (source {inner_in:.2}), whole \
+             mouth region {jitter_out:.2} (source {jitter_in:.2})",
+            touching.len(),
+            100.0 * opened_seen
+        );
+        failures.extend(
+            [
+                (r < 0.9).then(|| format!("{name}: opening r {r}")),
+                (opened < 10 || opened_seen < 0.7)
+                    .then(|| format!("{name}: {opened} frames opened, {opened_seen} seen")),
+                (inner_out > inner_in)
+                    .then(|| format!("{name}: interior colour change {inner_out} vs {inner_in}")),
+            ]
+            .into_iter()
+            .flatten(),
+        );
+    }
+    let (touching, kept) = closures;
+    assert!(
+        touching >= 20,
+        "the clips close their lips in {touching} frames"
+    );
+    if kept * 100 < touching * 95 {
+        failures.push(format!("{kept} of {touching} closures kept"));
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
 }

@@ -396,7 +396,7 @@ fn the_articulation_lip_term_keeps_the_speech_and_lets_the_expression_through() 
         let k = key_positions(&rig, w, &keys);
         (k[1][1] - k[2][1], k[0][1])
     };
-    let (mut touching, mut kept, mut src, mut out) = (0, 0, Vec::new(), Vec::new());
+    let (mut src, mut out) = (Vec::new(), Vec::new());
     let (mut raise_paper, mut raise_art) = (0.0f32, 0.0f32);
     for ((f, a), b) in perf.frames.iter().zip(&articulation).zip(&paper) {
         if f.weights.is_empty() {
@@ -406,13 +406,22 @@ fn the_articulation_lip_term_keeps_the_speech_and_lets_the_expression_through() 
         let (g1, u1) = gap(a);
         raise_art += (u1 - u0) / frames as f32;
         raise_paper += (gap(b).1 - u0) / frames as f32;
-        if f64::from(g0) < transform::LIPS_TOUCH.0 {
-            touching += 1;
-            kept += usize::from(f64::from(g1) < transform::LIPS_TOUCH.1);
-        }
         src.push(f64::from(g0));
         out.push(f64::from(g1));
     }
+    // The tracker's gap for this person's touching lips: the clip's closed reading.
+    let mut sorted = src.clone();
+    sorted.sort_by(f64::total_cmp);
+    let closed = sorted[((sorted.len() - 1) as f64 * transform::CLOSED_SHARE).round() as usize];
+    let touching: Vec<usize> = (0..src.len())
+        .filter(|&i| src[i] <= closed + 0.05)
+        .collect();
+    let kept = touching.iter().filter(|&&i| out[i] <= closed + 0.1).count();
+    let touching = touching.len();
+    assert!(
+        touching >= 5,
+        "the sample closes its lips in {touching} frames"
+    );
     let r = pearson(&src, &out);
     eprintln!(
         "lips touching in {touching} source frames, still touching in {kept}; opening r {r:.3}; \

@@ -87,9 +87,8 @@ impl TeethLayer {
     /// (0 at the upper lip, 1 at the lower), given the lips' colour and the clip's lighting.
     pub fn colour(&self, x: u32, y: u32, t: f32, lips: [f32; 3], lighting: &Lighting) -> [f32; 3] {
         let t = t.clamp(0.0, 1.0);
-        // The upper lip shades the top of the opening.
-        let shadow = 0.7 + 0.3 * smoothstep(0.0, 0.25, t);
-        let cavity = lips.map(|c| c * (CAVITY[0] + (CAVITY[1] - CAVITY[0]) * t * t) * shadow);
+        let shadow = lip_shadow(t);
+        let cavity = cavity(t, lips);
         let Some(i) = self.passes.index(x, y) else {
             return cavity;
         };
@@ -116,6 +115,19 @@ impl TeethLayer {
             a * t + (1.0 - a) * cavity[k]
         })
     }
+}
+
+/// The upper lip's shade on the top of the opening, `t` of the way down (0 … 1).
+fn lip_shadow(t: f32) -> f32 {
+    0.7 + 0.3 * smoothstep(0.0, 0.25, t)
+}
+
+/// The empty mouth cavity's colour `t` of the way down the opening (0 at the upper lip, 1 at
+/// the lower), given the lips' colour: dark under the upper lip, lighter toward the tongue.
+pub fn cavity(t: f32, lips: [f32; 3]) -> [f32; 3] {
+    let t = t.clamp(0.0, 1.0);
+    let shade = (CAVITY[0] + (CAVITY[1] - CAVITY[0]) * t * t) * lip_shadow(t);
+    lips.map(|c| c * shade)
 }
 
 fn smoothstep(a: f32, b: f32, x: f32) -> f32 {

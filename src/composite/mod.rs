@@ -11,6 +11,7 @@
 
 pub mod interior;
 pub mod mouth;
+pub mod opening;
 pub mod pyramid;
 
 use image::RgbImage;
@@ -22,11 +23,12 @@ use crate::face::topology::{LEFT_EYE_LOWER, LEFT_EYE_UPPER, RIGHT_EYE_LOWER, RIG
 use crate::fit::{Camera, Pose};
 use crate::media::color::Rect;
 use crate::render::{Lighting, Passes, ScreenMesh, pose_mesh, rasterize};
-use interior::MouthInterior;
+use interior::{MouthInterior, cavity};
 use mouth::{
-    MouthBank, MouthDonor, MouthShape, centroid, fan_coordinates, inner_lip_loop, lip_colour,
+    INNER_CORNER, MouthBank, MouthDonor, MouthShape, inner_lip_loop, inside, lip_colour, mix,
     outer_lip_loop, polygon_area,
 };
+use opening::OpeningWarp;
 use pyramid::{Plane, blend};
 
 /// Where the re-rendered face's colours come from.
@@ -78,6 +80,10 @@ const BANK_INTERIOR: f32 = 0.5;
 /// fraction of the target's opening, and gives way to the synthesised one down to this fraction.
 const SYNTH_INTERIOR: f32 = 0.25;
 
+/// Heights (pixels) of a column of the target's opening below which it is a slit showing the
+/// source's own lip line, and from which it is an opening.
+const THIN_OPENING: [f32; 2] = [1.0, 3.0];
+
 /// The bank's donor is used alone while it opens at least the second fraction of the target's
 /// opening, not at all below the first (the synthesised interior fills the rest).
 const DONOR_OPENING: [f32; 2] = [0.4, 0.6];
@@ -117,17 +123,6 @@ fn bounds(p: &[[f32; 2]]) -> ([f32; 2], [f32; 2]) {
             )
         },
     )
-}
-
-/// Barycentric coordinates of `q` in triangle (a, b, c), or none when degenerate.
-fn barycentric(q: [f32; 2], a: [f32; 2], b: [f32; 2], c: [f32; 2]) -> Option<[f32; 3]> {
-    let det = (b[1] - c[1]) * (a[0] - c[0]) + (c[0] - b[0]) * (a[1] - c[1]);
-    if det.abs() < 1e-9 {
-        return None;
-    }
-    let l1 = ((b[1] - c[1]) * (q[0] - c[0]) + (c[0] - b[0]) * (q[1] - c[1])) / det;
-    let l2 = ((c[1] - a[1]) * (q[0] - c[0]) + (a[0] - c[0]) * (q[1] - c[1])) / det;
-    Some([l1, l2, 1.0 - l1 - l2])
 }
 
 impl FaceCompositor {
@@ -281,27 +276,26 @@ impl FaceCompositor {
             front.data[j * 3..j * 3 + 3].copy_from_slice(&colour);
             mask.data[j] = a;
         }
-        // The mouth layer: the source's own interior, warped triangle by triangle (a fan
-        // around the contour's centroid) into the target's inner-lip contour; where the target
-        // opens beyond the source, the interior retrieved from the clip's mouth bank, or, when
+        // The mouth layer: the source's own interior, warped column by column into the target's
+        // inner-lip contour (`opening`); where the target opens beyond the source, the interior retrieved from the clip's mouth bank, or, when
         // the bank has no donor open enough, the synthesised one (teeth in a dark cavity).
-        let (area_dst, area_src) = (polygon_area(&mouth_dst), polygon_area(&mouth_src));
-        // The source's own interior while it opens enough of the target's opening (a ramp from
-        // `lo` to `hi` of its area): against a bank donor the own interior gives way early
-        // ([BANK_INTERIOR, OWN_INTERIOR]); against the synthesised one it is kept stretched
-        // much further ([SYNTH_INTERIOR, 2 SYNTH_INTERIOR]: a photo's real teeth beat
-        // rendered ones).
-        let ratio = if area_src > 0.5 {
-            area_src / area_dst.max(1e-3)
-        } else {
-            0.0
-        };
-        let ramp = |lo: f32, hi: f32| ((ratio - lo) / (hi - lo)).clamp(0.0, 1.0);
-        let own_vs_bank = ramp(BANK_INTERIOR, OWN_INTERIOR);
-        let own_vs_synth = ramp(SYNTH_INTERIOR, 2.0 * SYNTH_INTERIOR);
+        let area_dst = polygon_area(&mouth_dst);
         if area_dst > 2.0 {
+            let own_warp = OpeningWarp::new(&mouth_dst, &mouth_src, INNER_CORNER);
+            let (lo, hi) = bounds(&mouth_dst);
+            // How much of the target's opening the source's opens, per column (0 where its
+            // lips meet), and the least of it.
+            let column_ratio =
+                |q: [f32; 2]| own_warp.as_ref().map_or(Some(0.0), |w| w.column_ratio(q));
+            let least = (lo[0].floor() as i64..=hi[0].ceil() as i64)
+                .filter_map(|x| {
+                    let x = x as f32 + 0.5;
+                    let (top, bottom) = column_span(&mouth_dst, x)?;
+                    column_ratio([x, 0.5 * (top + bottom)])
+                })
+                .fold(f32::MAX, f32::min);
             let target_mouth = MouthShape::of_vertices(&target_shape, pose);
-            let retrieval = (own_vs_bank < 1.0)
+            let retrieval = (least < OWN_INTERIOR)
                 .then(|| self.mouths.retrieve(&target_mouth))
                 .flatten();
             // How far the bank can be trusted: fully while its best donor opens at least
@@ -312,49 +306,76 @@ impl FaceCompositor {
                 ((opening - DONOR_OPENING[0]) / (DONOR_OPENING[1] - DONOR_OPENING[0]))
                     .clamp(0.0, 1.0)
             });
-            let own = trust * own_vs_bank + (1.0 - trust) * own_vs_synth;
-            let bank = trust * (1.0 - own_vs_bank);
-            let synthesised = (1.0 - trust) * (1.0 - own_vs_synth);
             let outer: Vec<[f32; 2]> = outer_lip_loop().iter().map(|&i| src.xy[i]).collect();
-            let lips = (own < 1.0).then(|| lip_colour(frame, &outer, &mouth_src));
-            let teeth = (synthesised > 0.0).then(|| {
+            let lips = lip_colour(frame, &outer, &mouth_src);
+            // The shares of the three interiors where the source's column opens `ratio` of the
+            // target's: the source's own while it opens enough of it (against a bank donor it
+            // gives way early, [BANK_INTERIOR, OWN_INTERIOR]; against the synthesised one it is
+            // kept stretched much further, [SYNTH_INTERIOR, 2 SYNTH_INTERIOR]: a photo's real
+            // teeth beat rendered ones).
+            let shares = |ratio: f32| {
+                let ramp = |lo: f32, hi: f32| ((ratio - lo) / (hi - lo)).clamp(0.0, 1.0);
+                let (own_vs_bank, own_vs_synth) = (
+                    ramp(BANK_INTERIOR, OWN_INTERIOR),
+                    ramp(SYNTH_INTERIOR, 2.0 * SYNTH_INTERIOR),
+                );
+                (
+                    trust * own_vs_bank + (1.0 - trust) * own_vs_synth,
+                    trust * (1.0 - own_vs_bank),
+                    (1.0 - trust) * (1.0 - own_vs_synth),
+                )
+            };
+            let teeth = (shares(least).2 > 0.0).then(|| {
                 let lip_depth = lips_depth(&dst.depth, &inner_lip_loop());
                 self.interior
                     .render(target, pose, &self.camera, (fw, fh), lip_depth)
             });
-            let (cd, cs) = (centroid(&mouth_dst), centroid(&mouth_src));
-            let (lo, hi) = bounds(&mouth_dst);
+            let donor_warps = retrieval
+                .as_ref()
+                .filter(|_| trust > 0.0)
+                .map(|r| self.mouths.warps(r, &mouth_dst));
             let lo_x = lo[0].floor().max(rect.x0 as f32) as usize;
             let hi_x = hi[0].ceil().min(rect.x1 as f32 - 1.0) as usize;
             let lo_y = lo[1].floor().max(rect.y0 as f32) as usize;
             let hi_y = hi[1].ceil().min(rect.y1 as f32 - 1.0) as usize;
-            let n = mouth_dst.len();
             for x in lo_x..=hi_x {
                 let column = column_span(&mouth_dst, x as f32 + 0.5);
+                // A slit of a column (under THIN_OPENING pixels tall) shows what the source
+                // shows there, its lips meeting, not another interior squeezed into a line.
+                let open = column.map_or(1.0, |(top, bottom)| {
+                    ((bottom - top - THIN_OPENING[0]) / (THIN_OPENING[1] - THIN_OPENING[0]))
+                        .clamp(0.0, 1.0)
+                });
                 for y in lo_y..=hi_y {
                     let q = [x as f32 + 0.5, y as f32 + 0.5];
-                    let Some((t, l)) = fan_coordinates(q, &mouth_dst, cd) else {
+                    if !inside(q, &mouth_dst) {
                         continue;
-                    };
+                    }
+                    let (own_share, bank_share, synth_share) =
+                        shares(column_ratio(q).unwrap_or(0.0));
+                    let own = 1.0 - open * (1.0 - own_share);
+                    let (bank, synthesised) = (open * bank_share, open * synth_share);
+                    let down =
+                        column.map_or(0.5, |(top, bottom)| (q[1] - top) / (bottom - top).max(1e-3));
                     let mut c = [0.0f32; 3];
                     if own > 0.0 {
-                        let (sa, sb) = (mouth_src[t], mouth_src[(t + 1) % n]);
-                        let sx = l[0] * cs[0] + l[1] * sa[0] + l[2] * sb[0];
-                        let sy = l[0] * cs[1] + l[1] * sa[1] + l[2] * sb[1];
-                        let s = bilinear(frame, sx, sy);
+                        let s = match own_warp.as_ref().and_then(|w| w.map(q)) {
+                            Some(m) => mix(
+                                bilinear(frame, m.at[0], m.at[1]),
+                                cavity(m.down, lips),
+                                m.cavity,
+                            ),
+                            None => cavity(down, lips),
+                        };
                         c = s.map(|v| v * own);
                     }
-                    if let (Some(r), Some(lips)) = (&retrieval, lips)
-                        && bank > 0.0
-                    {
-                        let s = self.mouths.sample(r, t, l, lips);
+                    if let (Some(r), Some(warps)) = (&retrieval, &donor_warps) {
+                        let s = self.mouths.sample(r, warps, q, lips);
                         for k in 0..3 {
                             c[k] += bank * s[k];
                         }
                     }
-                    if let (Some(teeth), Some(lips)) = (&teeth, lips) {
-                        let down = column
-                            .map_or(0.5, |(top, bottom)| (q[1] - top) / (bottom - top).max(1e-3));
+                    if let Some(teeth) = &teeth {
                         let s = teeth.colour(x as u32, y as u32, down, lips, &self.lighting);
                         for k in 0..3 {
                             c[k] += synthesised * s[k];
@@ -409,7 +430,7 @@ fn eye_loop(left: bool) -> Vec<usize> {
 const LID_BAND: [f32; 2] = [0.3, 0.15];
 
 /// The vertical span (top, bottom) of polygon `p` on the line x = `x`, if it crosses it.
-fn column_span(p: &[[f32; 2]], x: f32) -> Option<(f32, f32)> {
+pub(crate) fn column_span(p: &[[f32; 2]], x: f32) -> Option<(f32, f32)> {
     let mut span: Option<(f32, f32)> = None;
     for i in 0..p.len() {
         let (a, b) = (p[i], p[(i + 1) % p.len()]);

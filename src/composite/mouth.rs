@@ -14,6 +14,9 @@ use crate::face::rig::Rig;
 use crate::face::topology::{INNER_LIP_LOWER, INNER_LIP_UPPER, OUTER_LIP_LOWER, OUTER_LIP_UPPER};
 use crate::fit::Pose;
 
+use super::interior::cavity;
+use super::opening::OpeningWarp;
+
 /// Donor frames a bank keeps at most.
 pub const DONORS: usize = 8;
 
@@ -27,7 +30,10 @@ pub const OPEN_AREA_CM2: f32 = 0.05;
 const DEGREES_PER_MM: f32 = 5.0;
 
 /// Two donors cross-fade while the second's cost exceeds the best's by less than this fraction of it.
-const FADE_BAND: f32 = 1.0;
+const FADE_BAND: f32 = 3.0;
+
+/// The index of the second mouth corner in [`inner_lip_loop`] (the first is 0).
+pub const INNER_CORNER: usize = INNER_LIP_UPPER.len() - 1;
 
 /// The inner-lip contour as one closed loop of vertex ids (upper lip left → right, lower lip
 /// right → left).
@@ -205,15 +211,9 @@ impl MouthDonor {
         }
     }
 
-    /// The donor's colour at the point of its interior with fan coordinates (`t`, `l`) (see
-    /// [`fan_coordinates`]), scaled by `gain`.
-    fn sample(&self, t: usize, l: [f32; 3], gain: [f32; 3]) -> [f32; 3] {
-        let n = self.contour.len();
-        let c = centroid(&self.contour);
-        let (a, b) = (self.contour[t], self.contour[(t + 1) % n]);
-        let x = l[0] * c[0] + l[1] * a[0] + l[2] * b[0];
-        let y = l[0] * c[1] + l[1] * a[1] + l[2] * b[1];
-        let s = super::bilinear(&self.crop, x, y);
+    /// The donor's colour at point `p` of its crop, scaled by `gain`.
+    fn colour_at(&self, p: [f32; 2], gain: [f32; 3]) -> [f32; 3] {
+        let s = super::bilinear(&self.crop, p[0], p[1]);
         std::array::from_fn(|k| s[k] * gain[k])
     }
 }
@@ -242,16 +242,6 @@ pub fn lip_colour(image: &RgbImage, outer: &[[f32; 2]], inner: &[[f32; 2]]) -> [
         return [128.0; 3];
     }
     sum.map(|s| s / n)
-}
-
-/// The fan triangle (centroid `c`, `p[t]`, `p[t + 1]`) of the closed contour `p` that holds
-/// `q`, with `q`'s barycentric coordinates in it.
-pub fn fan_coordinates(q: [f32; 2], p: &[[f32; 2]], c: [f32; 2]) -> Option<(usize, [f32; 3])> {
-    let n = p.len();
-    (0..n).find_map(|t| {
-        let l = super::barycentric(q, c, p[t], p[(t + 1) % n])?;
-        l.iter().all(|&v| v >= -1e-4).then_some((t, l))
-    })
 }
 
 /// A clip's donor mouths.
@@ -305,20 +295,44 @@ impl MouthBank {
         Some(Retrieval { donors })
     }
 
-    /// The colour of the retrieved interior at fan coordinates (`t`, `l`), each donor's colour
-    /// scaled so that its lips match `lips` (the frame's own lip colour).
-    pub fn sample(&self, r: &Retrieval, t: usize, l: [f32; 3], lips: [f32; 3]) -> [f32; 3] {
+    /// The warps of a target opening (`target`: its inner-lip contour in image pixels) into
+    /// the retrieved donors' openings, one per donor of `r`.
+    pub fn warps(&self, r: &Retrieval, target: &[[f32; 2]]) -> Vec<Option<OpeningWarp>> {
+        r.donors
+            .iter()
+            .map(|&(i, _)| OpeningWarp::new(target, &self.donors[i].contour, INNER_CORNER))
+            .collect()
+    }
+
+    /// The colour of the retrieved interior at target pixel `q`, each donor's colour scaled so
+    /// that its lips match `lips` (the frame's own lip colour); where the target opens beyond a
+    /// donor, the cavity between its rows.
+    pub fn sample(
+        &self,
+        r: &Retrieval,
+        warps: &[Option<OpeningWarp>],
+        q: [f32; 2],
+        lips: [f32; 3],
+    ) -> [f32; 3] {
         let mut out = [0.0f32; 3];
-        for &(i, w) in &r.donors {
+        for (&(i, w), warp) in r.donors.iter().zip(warps) {
             let d = &self.donors[i];
             let gain = std::array::from_fn(|k| (lips[k] / d.lips[k].max(1.0)).clamp(0.6, 1.6));
-            let c = d.sample(t, l, gain);
+            let c = match warp.as_ref().and_then(|warp| warp.map(q)) {
+                Some(m) => mix(d.colour_at(m.at, gain), cavity(m.down, lips), m.cavity),
+                None => cavity(0.5, lips),
+            };
             for k in 0..3 {
                 out[k] += w * c[k];
             }
         }
         out
     }
+}
+
+/// `a` with a share `t` of `b`.
+pub fn mix(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
+    std::array::from_fn(|k| a[k] + t * (b[k] - a[k]))
 }
 
 #[cfg(test)]

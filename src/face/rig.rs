@@ -73,7 +73,7 @@ pub struct Rig {
 pub const ICT_RIG: &[u8] = include_bytes!("../../assets/face/ict_rig.bin");
 
 /// Recorded sha256 of [`ICT_RIG`].
-pub const ICT_RIG_SHA256: &str = "f2db61b0d014ff57b3cfc0e32901d7297cd5276da3fe5c3a5560bd0817ff2414";
+pub const ICT_RIG_SHA256: &str = "c7aaeb4ee61391ecfcb23c4e45bed4699171047bec4eb2b300d5bc18147b7c51";
 
 /// Rounds of local relaxation [`Rig::shape`] tries on a folded patch before it scales the
 /// whole combination.

@@ -34,6 +34,10 @@ pub struct FitSettings {
     /// Weight of the face-contour landmarks relative to the others (they slide along the
     /// silhouette).
     pub contour_weight: f64,
+    /// Weight of the inner-lip contour's landmarks relative to the others: they carry the
+    /// speech (a closure is a millimetre), and 20 of 468 landmarks would otherwise be
+    /// outvoted by the rest of the face.
+    pub lip_weight: f64,
     /// Weight of the lip landmarks' relative depth (MediaPipe's z against the nose tip), meant to
     /// tell lips pushed forward (pucker, funnel) from lips drawn together. Off by default: on
     /// the clips at hand MediaPipe's z made pucker agree less with the blendshape network
@@ -79,6 +83,7 @@ impl Default for FitSettings {
             sparsity: 1e-3,
             huber: 0.03,
             contour_weight: 1.0,
+            lip_weight: 6.0,
             depth_weight: 0.0,
             antagonism: 0.3,
             network_prior: 0.02,
@@ -137,6 +142,12 @@ impl FitModel {
         let mut landmark_weight = vec![1.0; VERTICES];
         for &i in &topology::FACE_OVAL {
             landmark_weight[i] = settings.contour_weight;
+        }
+        for &i in topology::INNER_LIP_UPPER
+            .iter()
+            .chain(&topology::INNER_LIP_LOWER)
+        {
+            landmark_weight[i] = settings.lip_weight;
         }
         let mut depth_vertices: Vec<usize> = topology::OUTER_LIP_UPPER
             .iter()

@@ -13,7 +13,9 @@ use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 
 use crate::face::rig::Rig;
-use crate::face::topology::Template;
+use crate::face::topology::{
+    INNER_LIP_LOWER, INNER_LIP_UPPER, OUTER_LIP_LOWER, OUTER_LIP_UPPER, Template,
+};
 use crate::fit::Presence;
 use crate::mapping::{Expression, ModelSet, Route};
 use crate::project::{
@@ -216,9 +218,18 @@ pub fn transform_with(
 /// expression's lip offset: about a second in all at 30 fps, longer than a syllable.
 pub const OFFSET_HALF_WINDOW: usize = 15;
 
-/// Inner-lip gaps (cm, upper centre 13 above lower centre 14) below which the source's lips count
-/// as touching, fully at the first, not at all from the second on.
-pub const LIPS_TOUCH: (f64, f64) = (0.05, 0.2);
+/// The share of a clip's frames whose inner-lip gap (13 over 14) is at most its "closed"
+/// reading: the tracker's gap for this person's touching lips.
+pub const CLOSED_SHARE: f64 = 0.1;
+
+/// Openings (cm over the closed reading) from which the articulation term's change of the
+/// opening ramps in, and from which it is given in full: a fitted gap this close to closed may
+/// still be touching lips (the fit's noise at a closure is 1–2 mm on small faces), and an added
+/// opening would part them.
+pub const CLOSURE_RAMP_CM: (f64, f64) = (0.3, 0.8);
+
+/// The articulation term may narrow the speech's opening to this fraction, never close it.
+pub const NARROWEST_OPENING: f64 = 0.25;
 
 /// Eq. 6 for one subject: the subject's key-vertex rows and the settings, ready to transform
 /// segments.
@@ -231,6 +242,8 @@ pub struct Transformer {
     /// Rows of B̄ holding the y of the inner-lip centres 13 and 14 with their neutral heights,
     /// when both are key vertices.
     inner: Option<((usize, f64), (usize, f64))>,
+    /// Per row of B̄: +1 for a y row of an upper-lip key vertex, −1 for a lower-lip one, else 0.
+    sides: Vec<f64>,
 }
 
 impl Transformer {
@@ -245,11 +258,28 @@ impl Transformer {
                 .position(|&k| k == v)
                 .map(|i| (3 * i + 1, f64::from(rig.neutral[v][1])))
         };
+        let upper: Vec<usize> = [&INNER_LIP_UPPER[1..10], &OUTER_LIP_UPPER[1..10]].concat();
+        let lower: Vec<usize> = [&INNER_LIP_LOWER[1..10], &OUTER_LIP_LOWER[1..10]].concat();
+        let sides = settings
+            .key_vertices
+            .iter()
+            .flat_map(|v| {
+                let side = if upper.contains(v) {
+                    1.0
+                } else if lower.contains(v) {
+                    -1.0
+                } else {
+                    0.0
+                };
+                [0.0, side, 0.0]
+            })
+            .collect();
         Transformer {
             problem: LipQp::new(rows.clone(), settings.alpha),
             window: settings.window,
             lip: settings.lip,
             inner: row_y(13).zip(row_y(14)),
+            sides,
             rows,
         }
     }
@@ -262,21 +292,32 @@ impl Transformer {
             .collect()
     }
 
-    /// How much the source's lips touch at weights `v`: 1 when closed, 0 when apart.
-    fn lips_touch(&self, v: &[f64]) -> f64 {
-        let Some(((up, up0), (low, low0))) = self.inner else {
-            return 0.0;
-        };
+    /// The source's inner-lip gap (cm, 13 over 14) at weights `v`; none without those keys.
+    fn inner_gap(&self, v: &[f32]) -> Option<f64> {
+        let ((up, up0), (low, low0)) = self.inner?;
         let height = |row: usize, rest: f64| {
             rest + self.rows[row]
                 .iter()
                 .zip(v)
-                .map(|(a, b)| a * b)
+                .map(|(a, &b)| a * f64::from(b.clamp(0.0, 1.0)))
                 .sum::<f64>()
         };
-        let gap = height(up, up0) - height(low, low0);
-        let t = ((gap - LIPS_TOUCH.0) / (LIPS_TOUCH.1 - LIPS_TOUCH.0)).clamp(0.0, 1.0);
-        1.0 - t * t * (3.0 - 2.0 * t)
+        Some(height(up, up0) - height(low, low0))
+    }
+
+    /// The clip's closed reading: the gap at or below which [`CLOSED_SHARE`] of its frames with
+    /// a face lie (`weights[i]` empty where frame i has none).
+    fn closed_gap(&self, weights: &[Vec<f32>]) -> Option<f64> {
+        let mut gaps: Vec<f64> = weights
+            .iter()
+            .filter(|w| !w.is_empty())
+            .filter_map(|w| self.inner_gap(w))
+            .collect();
+        if gaps.is_empty() {
+            return None;
+        }
+        gaps.sort_by(f64::total_cmp);
+        Some(gaps[((gaps.len() - 1) as f64 * CLOSED_SHARE).round() as usize])
     }
 
     /// The output weights of every frame of `segment` with a face (`weights[i]` empty where
@@ -311,6 +352,10 @@ impl Transformer {
             .min(weights.len())
             .min(part.end.saturating_add(reach));
         let frames: Vec<usize> = (first..last).filter(|&i| !weights[i].is_empty()).collect();
+        let closed = match self.lip {
+            LipTerm::Paper => None,
+            LipTerm::Articulation => self.closed_gap(weights),
+        };
         // G(v) and D(G(v)) once per frame, and the key vertices' move B̄(G(v) − v).
         let mapped: Vec<(usize, Vec<f32>, f32, Vec<f64>)> = frames
             .par_iter()
@@ -368,7 +413,7 @@ impl Transformer {
                 let offset = match self.lip {
                     LipTerm::Paper => vec![0.0; self.rows.len()],
                     LipTerm::Articulation => {
-                        self.steady_offset(&mapped, &around(n, OFFSET_HALF_WINDOW), &v)
+                        self.steady_offset(&mapped, &around(n, OFFSET_HALF_WINDOW), weights, closed)
                     }
                 };
                 let solved = self
@@ -388,15 +433,18 @@ impl Transformer {
 }
 
 impl Transformer {
-    /// The articulation term's offset for a frame: the expression's move of the key vertices
-    /// averaged over `window` (so it carries the expression, not the speech), with the inner
-    /// lips' vertical offsets made equal as far as the source's lips touch at `v` (a closure
-    /// stays closed).
+    /// The articulation term's offset for a frame (`window[0]` of `mapped`): the expression's
+    /// move of the key vertices averaged over `window` (so it carries the expression, not the
+    /// speech), except for the lips' opening: the expression's mean change of the inner-lip gap
+    /// is given to the frames whose lips are apart and not to those near the clip's `closed`
+    /// reading, so the output opens and closes with the source — a closure stays closed — and
+    /// opens by the expression's amount while it speaks.
     fn steady_offset(
         &self,
         mapped: &[(usize, Vec<f32>, f32, Vec<f64>)],
         window: &[usize],
-        v: &[f64],
+        weights: &[Vec<f32>],
+        closed: Option<f64>,
     ) -> Vec<f64> {
         let mut offset = vec![0.0; self.rows.len()];
         for &m in window {
@@ -404,11 +452,27 @@ impl Transformer {
                 *o += d / window.len() as f64;
             }
         }
-        if let Some(((up, _), (low, _))) = self.inner {
-            let touch = self.lips_touch(v);
-            let mean = (offset[up] + offset[low]) / 2.0;
-            offset[up] += touch * (mean - offset[up]);
-            offset[low] += touch * (mean - offset[low]);
+        let (Some(((up, _), (low, _))), Some(closed)) = (self.inner, closed) else {
+            return offset;
+        };
+        let gap_over = |m: usize| {
+            self.inner_gap(&weights[mapped[m].0])
+                .map_or(0.0, |g| (g - closed).max(0.0))
+        };
+        let change = offset[up] - offset[low];
+        // The expression's change of the opening, given in full to frames clearly open, none to
+        // frames within the fit's noise of the closed reading, and never narrowing an opening
+        // below NARROWEST_OPENING of it.
+        let over = gap_over(window[0]);
+        let t =
+            ((over - CLOSURE_RAMP_CM.0) / (CLOSURE_RAMP_CM.1 - CLOSURE_RAMP_CM.0)).clamp(0.0, 1.0);
+        let wanted = (change * t * t * (3.0 - 2.0 * t)).max(-(1.0 - NARROWEST_OPENING) * over);
+        // The lower lip (with the jaw) gives way: the upper lip rides on the skull, and closed
+        // lips cannot drop with a jaw that stays up.
+        for (o, side) in offset.iter_mut().zip(&self.sides) {
+            if *side < 0.0 {
+                *o -= wanted - change;
+            }
         }
         offset
     }

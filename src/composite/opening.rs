@@ -1,0 +1,245 @@
+//! The warp of a mouth opening into another (the interior of one inner-lip contour shown in
+//! another), column by column across the mouth rather than stretched from its centre: along
+//! the mouth the columns scale with the corners' distance; down a column the teeth keep their
+//! size — the upper part of the donor's column stays against the upper lip, the lower part
+//! against the lower lip — and where the target opens wider the gap between them is the
+//! cavity, as when a jaw drops. A target opening less than the donor squeezes the donor's
+//! column to fit.
+
+use super::column_span;
+
+/// A contour's frame: origin at its first corner, `along` toward the other corner, `down`
+/// perpendicular (image y grows downward, so for a level mouth it points down).
+#[derive(Clone, Debug)]
+struct MouthFrame {
+    origin: [f32; 2],
+    along: [f32; 2],
+    down: [f32; 2],
+    width: f32,
+    /// The contour in this frame: (distance along, distance down).
+    local: Vec<[f32; 2]>,
+}
+
+impl MouthFrame {
+    fn new(contour: &[[f32; 2]], corner: usize) -> Option<Self> {
+        let (a, b) = (contour[0], contour[corner]);
+        let d = [b[0] - a[0], b[1] - a[1]];
+        let width = (d[0] * d[0] + d[1] * d[1]).sqrt();
+        if width < 1.0 {
+            return None;
+        }
+        let along = [d[0] / width, d[1] / width];
+        let down = [-along[1], along[0]];
+        let mut frame = MouthFrame {
+            origin: a,
+            along,
+            down,
+            width,
+            local: Vec::new(),
+        };
+        frame.local = contour.iter().map(|&q| frame.to_local(q)).collect();
+        Some(frame)
+    }
+
+    fn to_local(&self, q: [f32; 2]) -> [f32; 2] {
+        let d = [q[0] - self.origin[0], q[1] - self.origin[1]];
+        [
+            d[0] * self.along[0] + d[1] * self.along[1],
+            d[0] * self.down[0] + d[1] * self.down[1],
+        ]
+    }
+
+    fn to_image(&self, l: [f32; 2]) -> [f32; 2] {
+        [
+            self.origin[0] + l[0] * self.along[0] + l[1] * self.down[0],
+            self.origin[1] + l[0] * self.along[1] + l[1] * self.down[1],
+        ]
+    }
+}
+
+/// Where a target pixel of the opening takes its colour from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Warped {
+    /// The donor image point.
+    pub at: [f32; 2],
+    /// How much of the colour is the cavity's instead (0 … 1): inside the gap a wider target
+    /// opens between the two rows.
+    pub cavity: f32,
+    /// How far down its column the pixel is (0 at the upper lip, 1 at the lower).
+    pub down: f32,
+}
+
+/// The warp of a target opening into a donor's (both inner-lip contours in image pixels, same
+/// vertex order, `corner` the index of the second mouth corner; the first is index 0).
+#[derive(Clone, Debug)]
+pub struct OpeningWarp {
+    target: MouthFrame,
+    donor: MouthFrame,
+    /// Donor pixels per target pixel along the mouth.
+    scale: f32,
+}
+
+/// Width of the blend from a row's inner edge into the cavity, as a fraction of the row's
+/// height in the target (at least a pixel): short, as behind a tooth's edge the mouth is dark.
+const FEATHER: f32 = 0.2;
+
+/// Gaps (target pixels) between the rows below which no cavity shows, and from which it shows
+/// in full.
+const GAP_PX: [f32; 2] = [0.5, 2.5];
+
+fn smoothstep(a: f32, b: f32, x: f32) -> f32 {
+    let t = ((x - a) / (b - a)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+impl OpeningWarp {
+    /// The warp of `target` into `donor`; none when either mouth is too narrow to have a frame.
+    pub fn new(target: &[[f32; 2]], donor: &[[f32; 2]], corner: usize) -> Option<Self> {
+        let target = MouthFrame::new(target, corner)?;
+        let donor = MouthFrame::new(donor, corner)?;
+        Some(OpeningWarp {
+            scale: donor.width / target.width,
+            target,
+            donor,
+        })
+    }
+
+    /// How much of the target's opening the donor's opens in the column of target pixel `q`
+    /// (the donor column's height over the target's, in target pixels): 0 where the donor's
+    /// lips meet there, none outside the target's columns.
+    pub fn column_ratio(&self, q: [f32; 2]) -> Option<f32> {
+        let [a, _] = self.target.to_local(q);
+        let (d0, d1) = column_span(&self.target.local, a)?;
+        let a_s = (a * self.scale).clamp(0.5, (self.donor.width - 0.5).max(0.5));
+        Some(column_span(&self.donor.local, a_s).map_or(0.0, |(s0, s1)| {
+            (s1 - s0) / (self.scale * (d1 - d0)).max(1e-3)
+        }))
+    }
+
+    /// Where the target pixel `q` takes its colour from; none outside the target's columns.
+    pub fn map(&self, q: [f32; 2]) -> Option<Warped> {
+        let [a, b] = self.target.to_local(q);
+        let (d0, d1) = column_span(&self.target.local, a)?;
+        let h_d = (d1 - d0).max(1e-3);
+        let down = ((b - d0) / h_d).clamp(0.0, 1.0);
+        let a_s = (a * self.scale).clamp(0.5, (self.donor.width - 0.5).max(0.5));
+        let Some((s0, s1)) = column_span(&self.donor.local, a_s) else {
+            return Some(Warped {
+                at: self.donor.to_image([a_s, 0.0]),
+                cavity: 1.0,
+                down,
+            });
+        };
+        let h_s = s1 - s0;
+        let k = self.scale;
+        let (b_s, cavity) = if h_d * k <= h_s {
+            // The target opens less (in donor pixels): the donor's column squeezed to fit.
+            (s0 + (b - d0) * h_s / h_d, 0.0)
+        } else {
+            // Each row keeps its size against its lip; the gap between them is the cavity.
+            let row = h_s / (2.0 * k);
+            let feather = (FEATHER * row).max(1.0);
+            if b - d0 < row {
+                (s0 + (b - d0) * k, 0.0)
+            } else if d1 - b < row {
+                (s1 - (d1 - b) * k, 0.0)
+            } else {
+                let into = (b - d0 - row).min(d1 - b - row);
+                let edge = if b - d0 < d1 - b {
+                    s0 + row * k
+                } else {
+                    s1 - row * k
+                };
+                // A gap of a pixel or so is the lips' meeting line, not a cavity.
+                let gap = h_d - 2.0 * row;
+                (
+                    edge,
+                    smoothstep(0.0, feather, into) * smoothstep(GAP_PX[0], GAP_PX[1], gap),
+                )
+            }
+        };
+        Some(Warped {
+            at: self.donor.to_image([a_s, b_s]),
+            cavity,
+            down,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A diamond-ish mouth 40 px wide, `open` px tall at the middle, centred at (100, 50).
+    fn mouth(open: f32) -> Vec<[f32; 2]> {
+        let xs = [0.0, 10.0, 20.0, 30.0, 40.0];
+        let lift = [0.0, 0.8, 1.0, 0.8, 0.0];
+        let mut p: Vec<[f32; 2]> = xs
+            .iter()
+            .zip(lift)
+            .map(|(&x, l)| [80.0 + x, 50.0 - l * open / 2.0])
+            .collect();
+        for i in (1..4).rev() {
+            p.push([80.0 + xs[i], 50.0 + lift[i] * open / 2.0]);
+        }
+        p
+    }
+
+    #[test]
+    fn a_wider_opening_keeps_the_rows_and_opens_a_cavity_between_them() {
+        let (target, donor) = (mouth(20.0), mouth(8.0));
+        let warp = OpeningWarp::new(&target, &donor, 4).unwrap();
+        // Just below the upper lip: the donor's pixel just below its upper lip, no cavity.
+        let top = warp.map([100.0, 41.0]).unwrap();
+        assert!((top.at[1] - 47.0).abs() < 0.01, "{top:?}");
+        assert_eq!(top.cavity, 0.0);
+        // The same against the lower lip.
+        let bottom = warp.map([100.0, 59.0]).unwrap();
+        assert!((bottom.at[1] - 53.0).abs() < 0.01, "{bottom:?}");
+        // The middle is cavity, the opening's colour taken from the donor's middle.
+        let middle = warp.map([100.0, 50.0]).unwrap();
+        assert_eq!(middle.cavity, 1.0);
+        assert!((middle.down - 0.5).abs() < 0.01);
+    }
+
+    #[test]
+    fn the_column_ratio_compares_the_openings_column_by_column() {
+        let warp = OpeningWarp::new(&mouth(20.0), &mouth(8.0), 4).unwrap();
+        let r = warp.column_ratio([100.0, 50.0]).unwrap();
+        assert!((r - 0.4).abs() < 0.01, "{r}");
+        assert!(warp.column_ratio([140.0, 50.0]).is_none());
+    }
+
+    #[test]
+    fn a_narrower_opening_squeezes_the_donor_column() {
+        let (target, donor) = (mouth(8.0), mouth(20.0));
+        let warp = OpeningWarp::new(&target, &donor, 4).unwrap();
+        for (y, expect) in [(46.0, 40.0), (50.0, 50.0), (54.0, 60.0)] {
+            let w = warp.map([100.0, y]).unwrap();
+            assert!((w.at[1] - expect).abs() < 0.01, "{y}: {w:?}");
+            assert_eq!(w.cavity, 0.0);
+        }
+    }
+
+    #[test]
+    fn a_tilted_mouth_is_warped_along_its_own_axis() {
+        // The donor is the target turned by 30° about its first corner.
+        let target = mouth(12.0);
+        let (c, s) = (30f32.to_radians().cos(), 30f32.to_radians().sin());
+        let o = target[0];
+        let turn = |q: [f32; 2]| {
+            let d = [q[0] - o[0], q[1] - o[1]];
+            [o[0] + c * d[0] - s * d[1], o[1] + s * d[0] + c * d[1]]
+        };
+        let donor: Vec<[f32; 2]> = target.iter().map(|&q| turn(q)).collect();
+        let warp = OpeningWarp::new(&target, &donor, 4).unwrap();
+        for q in [[100.0, 47.0], [90.0, 52.0], [110.0, 50.0]] {
+            let w = warp.map(q).unwrap();
+            let want = turn(q);
+            assert!(
+                (w.at[0] - want[0]).abs() < 0.01 && (w.at[1] - want[1]).abs() < 0.01,
+                "{q:?}: {w:?} vs {want:?}"
+            );
+        }
+    }
+}
