@@ -346,6 +346,15 @@ fn relative_gap(points: &[[f32; 3]]) -> f32 {
     d(13, 14) / d(33, 263).max(1.0)
 }
 
+/// Re-tracked lid aperture: the mean of both eyes' upper-to-lower lid mid-points (159–145,
+/// 386–374) over the interocular distance.
+fn lid_aperture(points: &[[f32; 3]]) -> f32 {
+    let d = |a: usize, b: usize| {
+        ((points[a][0] - points[b][0]).powi(2) + (points[a][1] - points[b][1]).powi(2)).sqrt()
+    };
+    0.5 * (d(159, 145) + d(386, 374)) / d(33, 263).max(1.0)
+}
+
 fn pearson(a: &[f32], b: &[f32]) -> f32 {
     let n = a.len() as f32;
     let (ma, mb) = (a.iter().sum::<f32>() / n, b.iter().sum::<f32>() / n);
@@ -355,7 +364,7 @@ fn pearson(a: &[f32], b: &[f32]) -> f32 {
     cov / (va * vb).sqrt().max(1e-12)
 }
 
-/// Issue 18's mouth acceptance on the dev talking clips (skipped without `../shared/media`),
+/// Issue 18's mouth acceptance (and its blinks) on the dev talking clips (skipped without `../shared/media`),
 /// through the real export (neutral → surprised, which opens the jaw): the output re-tracked by
 /// our tracker against the input re-tracked the same way.
 #[test]
@@ -366,6 +375,7 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
     const TOUCH: f32 = 0.01;
     let mut failures: Vec<String> = Vec::new();
     let mut closures = (0usize, 0usize);
+    let mut blinks_total = (0usize, 0usize);
     for clip in [
         "talking/liveportrait_d20.mp4",
         "mead/W009_front_neutral_level1_001.mp4",
@@ -407,6 +417,7 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
         );
         let (lips, outer) = (inner_lip_loop(), outer_lip_loop());
         let (mut gaps_in, mut gaps_out) = (Vec::new(), Vec::new());
+        let (mut lids_in, mut lids_out) = (Vec::new(), Vec::new());
         let (mut colours_in, mut colours_out) = (Vec::new(), Vec::new());
         let (mut opened, mut opened_seen) = (0usize, 0.0f32);
         let (mut interior_in, mut interior_out) = (Vec::new(), Vec::new());
@@ -424,6 +435,8 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
             };
             gaps_in.push(relative_gap(&seen_in.points));
             gaps_out.push(relative_gap(&seen_out.points));
+            lids_in.push(lid_aperture(&seen_in.points));
+            lids_out.push(lid_aperture(&seen_out.points));
             let source_mesh = compositor.project(pose, &f.weights);
             let target_mesh = compositor.project(pose, target);
             colours_in.push(loop_colour(&a, &source_mesh, &outer));
@@ -449,6 +462,19 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
         let kept = touching.iter().filter(|&&i| gaps_out[i] <= TOUCH).count();
         closures.0 += touching.len();
         closures.1 += kept;
+        // Blinks: frames whose input lids are at most 40 % of the clip's median aperture; the
+        // output's must be as closed (surprised widens the eyes everywhere else).
+        let mut sorted = lids_in.clone();
+        sorted.sort_by(f32::total_cmp);
+        let shut = 0.4 * sorted[sorted.len() / 2];
+        let blinks: Vec<usize> = (0..lids_in.len()).filter(|&i| lids_in[i] <= shut).collect();
+        let blinks_kept = blinks.iter().filter(|&&i| lids_out[i] <= shut).count();
+        blinks_total.0 += blinks.len();
+        blinks_total.1 += blinks_kept;
+        eprintln!(
+            "{name}: eyes shut in {} frames, still shut in {blinks_kept}",
+            blinks.len()
+        );
         let r = pearson(&gaps_in, &gaps_out);
         let jitter = |c: &[[f32; 3]]| {
             c.windows(2)
@@ -486,6 +512,11 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
     );
     if kept * 100 < touching * 95 {
         failures.push(format!("{kept} of {touching} closures kept"));
+    }
+    let (shut, kept) = blinks_total;
+    assert!(shut >= 2, "the clips blink in {shut} frames");
+    if kept < shut {
+        failures.push(format!("{kept} of {shut} blinks kept"));
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }

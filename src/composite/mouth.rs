@@ -79,15 +79,6 @@ pub fn inside(q: [f32; 2], p: &[[f32; 2]]) -> bool {
     odd
 }
 
-/// The mean of the points.
-pub fn centroid(p: &[[f32; 2]]) -> [f32; 2] {
-    let n = p.len().max(1) as f32;
-    [
-        p.iter().map(|q| q[0]).sum::<f32>() / n,
-        p.iter().map(|q| q[1]).sum::<f32>() / n,
-    ]
-}
-
 /// A face's mouth shape in its own (unposed) frame: the inner-lip contour's x, y in cm.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MouthShape {

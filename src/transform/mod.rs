@@ -420,6 +420,8 @@ impl Transformer {
                     .problem
                     .solve_offset(&a, &v, &offset)
                     .map_err(|source| TransformError::Solver { frame: i, source })?;
+                let mut solved = solved;
+                keep_blinks(&v, &mut solved);
                 let e = timeline::envelope(segment, i);
                 let out = v
                     .iter()
@@ -475,6 +477,32 @@ impl Transformer {
             }
         }
         offset
+    }
+}
+
+/// Source eyeBlink weights from which a blink counts as one (the lids closing), and from which
+/// the eye counts as shut.
+pub const BLINK: (f64, f64) = (0.3, 0.6);
+
+/// A blink in the source stays a blink: each eye's output eyeBlink is at least the source's, and
+/// the expression's change of eyeWide fades out as the source's lids close (a surprised target
+/// would otherwise hold them open through the blink, and the compositor would stretch the shut
+/// lids' lashes over the widened opening).
+fn keep_blinks(source: &[f64], out: &mut [f64]) {
+    for side in ["Left", "Right"] {
+        let (Some(blink), Some(wide)) = (
+            crate::face::rig::index(&format!("eyeBlink{side}")),
+            crate::face::rig::index(&format!("eyeWide{side}")),
+        ) else {
+            continue;
+        };
+        let (Some(&b), Some(&w)) = (source.get(blink), source.get(wide)) else {
+            continue;
+        };
+        let t = ((b - BLINK.0) / (BLINK.1 - BLINK.0)).clamp(0.0, 1.0);
+        let closing = t * t * (3.0 - 2.0 * t);
+        out[blink] = out[blink].max(b);
+        out[wide] = w + (1.0 - closing) * (out[wide] - w);
     }
 }
 
