@@ -224,8 +224,8 @@ pub const CLOSED_SHARE: f64 = 0.1;
 
 /// Openings (cm over the closed reading) from which the articulation term's change of the
 /// opening ramps in, and from which it is given in full: a fitted gap this close to closed may
-/// still be touching lips (the fit's noise at a closure is 1–2 mm on small faces), and an added
-/// opening would part them.
+/// still be touching lips (on d20 the fit reads lips our tracker sees touching at up to 3 mm over
+/// the closed reading), and an added opening would part them.
 pub const CLOSURE_RAMP_CM: (f64, f64) = (0.3, 0.8);
 
 /// The articulation term may narrow the speech's opening to this fraction, never close it.
