@@ -13,17 +13,24 @@ use moodshift::mapping::ModelSet;
 use moodshift::media::FrameReader;
 use moodshift::project::{Project, Segment, track_project};
 
-/// A tracked project of the demo clip in a fresh folder, with one neutral → sad segment (frames
-/// 30–100, 5-frame eases).
-fn tracked_demo(dir: &Path) -> PathBuf {
-    let video = dir.join("demo.mp4");
-    std::fs::copy(moodshift::samples::demo_clip(), &video).unwrap();
-    let path = dir.join("demo.ron");
+/// `clip` copied into `dir` as NAME.mp4 with a tracked project NAME.ron beside it: (video,
+/// project).
+fn tracked_copy(dir: &Path, clip: &Path, name: &str) -> (PathBuf, PathBuf) {
+    let video = dir.join(format!("{name}.mp4"));
+    std::fs::copy(clip, &video).unwrap();
+    let path = dir.join(format!("{name}.ron"));
     Project::new(&video, &path, Default::default())
         .unwrap()
         .save(&path)
         .unwrap();
     track_project(&path, &|_, _| {}, &AtomicBool::new(false)).unwrap();
+    (video, path)
+}
+
+/// A tracked project of the demo clip in a fresh folder, with one neutral → sad segment (frames
+/// 30–100, 5-frame eases).
+fn tracked_demo(dir: &Path) -> PathBuf {
+    let (_, path) = tracked_copy(dir, &moodshift::samples::demo_clip(), "demo");
     let mut p = Project::load(&path).unwrap();
     p.segments.push(Segment {
         start: 30,
@@ -238,14 +245,7 @@ fn a_mouth_opened_beyond_the_source_shows_an_interior_from_the_clip_without_flic
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    let video = dir.path().join("d20.mp4");
-    std::fs::copy(&clip, &video).unwrap();
-    let path = dir.path().join("d20.ron");
-    Project::new(&video, &path, Default::default())
-        .unwrap()
-        .save(&path)
-        .unwrap();
-    track_project(&path, &|_, _| {}, &AtomicBool::new(false)).unwrap();
+    let (video, path) = tracked_copy(dir.path(), &clip, "d20");
     let project = Project::load(&path).unwrap();
     let perf = project.performance.as_ref().unwrap();
     let mut renderer = ProjectRenderer::open(&path, &AppearanceSettings::default()).unwrap();
@@ -355,15 +355,6 @@ fn lid_aperture(points: &[[f32; 3]]) -> f32 {
     0.5 * (d(159, 145) + d(386, 374)) / d(33, 263).max(1.0)
 }
 
-fn pearson(a: &[f32], b: &[f32]) -> f32 {
-    let n = a.len() as f32;
-    let (ma, mb) = (a.iter().sum::<f32>() / n, b.iter().sum::<f32>() / n);
-    let cov: f32 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let va: f32 = a.iter().map(|x| (x - ma).powi(2)).sum();
-    let vb: f32 = b.iter().map(|y| (y - mb).powi(2)).sum();
-    cov / (va * vb).sqrt().max(1e-12)
-}
-
 /// Issue 18's mouth acceptance (and its blinks) on the dev talking clips (skipped without `../shared/media`),
 /// through the real export (neutral → surprised, which opens the jaw): the output re-tracked by
 /// our tracker against the input re-tracked the same way.
@@ -385,14 +376,7 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
             return;
         };
         let dir = tempfile::tempdir().unwrap();
-        let video = dir.path().join("clip.mp4");
-        std::fs::copy(&clip, &video).unwrap();
-        let path = dir.path().join("clip.ron");
-        Project::new(&video, &path, Default::default())
-            .unwrap()
-            .save(&path)
-            .unwrap();
-        track_project(&path, &|_, _| {}, &AtomicBool::new(false)).unwrap();
+        let (video, path) = tracked_copy(dir.path(), &clip, "clip");
         let mut project = Project::load(&path).unwrap();
         let frames = project.video.frames;
         project
@@ -475,7 +459,8 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
             "{name}: eyes shut in {} frames, still shut in {blinks_kept}",
             blinks.len()
         );
-        let r = pearson(&gaps_in, &gaps_out);
+        let wide = |v: &[f32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<f64>>();
+        let r = common::pearson(&wide(&gaps_in), &wide(&gaps_out));
         let jitter = |c: &[[f32; 3]]| {
             c.windows(2)
                 .map(|w| (0..3).map(|k| (w[1][k] - w[0][k]).abs()).sum::<f32>() / 3.0)

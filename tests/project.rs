@@ -297,15 +297,6 @@ fn mean_weight(p: &Project, name: &str) -> f64 {
     tracked.iter().sum::<f64>() / tracked.len() as f64
 }
 
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
-    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
-    cov / (va * vb).sqrt().max(1e-12)
-}
-
 #[test]
 fn shared_clips_fit_smile_blink_and_agree_with_the_network() {
     let Some((happy, happy_scores)) = fit_shared("mead/W009_front_happy_level3_001.mp4") else {
@@ -373,7 +364,7 @@ fn shared_clips_fit_smile_blink_and_agree_with_the_network() {
     let mut total = 0.0;
     for &(k, _) in &active[..10] {
         let (ours, net) = series(k);
-        let r = pearson(&ours, &net);
+        let r = common::pearson(&ours, &net);
         eprintln!("happy {}: r = {r:.2}", rig::ARKIT[k]);
         total += r;
     }

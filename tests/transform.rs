@@ -2,6 +2,8 @@
 //! QP against an exact reference, lip correction, window smoothing, intensity, easing, the
 //! timeline checks and the cache.
 
+mod common;
+
 use std::path::Path;
 
 use moodshift::face::rig::Rig;
@@ -422,7 +424,7 @@ fn the_articulation_lip_term_keeps_the_speech_and_lets_the_expression_through() 
         touching >= 5,
         "the sample closes its lips in {touching} frames"
     );
-    let r = pearson(&src, &out);
+    let r = common::pearson(&src, &out);
     eprintln!(
         "lips touching in {touching} source frames, still touching in {kept}; opening r {r:.3}; \
          upper-lip centre raised {:.2} mm (paper's term {:.2} mm)",
@@ -437,13 +439,4 @@ fn the_articulation_lip_term_keeps_the_speech_and_lets_the_expression_through() 
         raise_art.abs() > raise_paper.abs() + 0.02,
         "{raise_art} vs {raise_paper}"
     );
-}
-
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
-    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
-    cov / (va * vb).sqrt().max(1e-12)
 }

@@ -1,5 +1,5 @@
-//! Helpers shared by the integration tests: clip generation with the ffmpeg CLI and independent
-//! stream inspection with ffprobe.
+//! Helpers shared by the integration tests: clip generation with the ffmpeg CLI, independent
+//! stream inspection with ffprobe, and a correlation.
 #![allow(dead_code)]
 
 use std::hash::{Hash, Hasher};
@@ -160,4 +160,14 @@ pub fn shared_media(rel: &str) -> Option<PathBuf> {
         .join("../shared/media")
         .join(rel);
     p.exists().then_some(p)
+}
+
+/// Pearson's correlation of two series of the same length.
+pub fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+    cov / (va * vb).sqrt().max(1e-12)
 }
