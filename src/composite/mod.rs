@@ -18,7 +18,7 @@ use image::RgbImage;
 
 use crate::appearance::texture::TextureMap;
 use crate::face::Template;
-use crate::face::rig::Rig;
+use crate::face::rig::{Rig, index};
 use crate::face::topology::{LEFT_EYE_LOWER, LEFT_EYE_UPPER, RIGHT_EYE_LOWER, RIGHT_EYE_UPPER};
 use crate::fit::{Camera, Pose};
 use crate::media::color::Rect;
@@ -192,14 +192,16 @@ impl FaceCompositor {
     }
 
     /// Replaces the face in `frame` (the source frame, tracked with `source` weights under
-    /// `pose`) by the face with `target` weights. Returns what changed, or none when the face
-    /// is not in the picture.
+    /// `pose`, its irises at `irises` when tracked: `[x, y, radius]` pixels, subject's left and
+    /// right) by the face with `target` weights. Returns what changed, or none when the face is
+    /// not in the picture.
     pub fn compose(
         &self,
         frame: &mut RgbImage,
         pose: &Pose,
         source: &[f32],
         target: &[f32],
+        irises: Option<&[[f32; 3]; 2]>,
     ) -> Option<Composite> {
         let (fw, fh) = frame.dimensions();
         let src = pose_mesh(&self.template, &self.rig.shape(source), pose, &self.camera);
@@ -391,11 +393,22 @@ impl FaceCompositor {
         // target's lid opening each pixel shows the source's eye at the same place; where the
         // target opens wider than the source, the eyeball is extended from just inside the
         // source's opening, never taken from the source's lid.
-        for left in [false, true] {
+        for (e, left) in [true, false].into_iter().enumerate() {
             let ring = eye_loop(left);
             let eye_dst: Vec<[f32; 2]> = ring.iter().map(|&i| dst.xy[i]).collect();
             let eye_src: Vec<[f32; 2]> = ring.iter().map(|&i| src.xy[i]).collect();
-            eye_layer(frame, &eye_dst, &eye_src, &rect, &mut front, &mut mask);
+            let blink = index(if left {
+                "eyeBlinkLeft"
+            } else {
+                "eyeBlinkRight"
+            });
+            let eye = EyeOpening {
+                dst: &eye_dst,
+                src: &eye_src,
+                iris: irises.map(|i| i[e]),
+                closing: blink.is_some_and(|k| source.get(k).is_some_and(|&w| w >= CLOSING_EYE)),
+            };
+            eye_layer(frame, &eye, &rect, &mut front, &mut mask);
         }
         let blended = blend(&front, &back, &mask, LEVELS);
         let region = grow(&mask, REACH);
@@ -443,19 +456,36 @@ pub(crate) fn column_span(p: &[[f32; 2]], x: f32) -> Option<(f32, f32)> {
     span
 }
 
-/// The iris of an open eye as a disk, found as the dark part of the lid opening, and the mean
-/// colour of the white beside it.
+/// Iris radius over the eye fissure's width (corner to corner), for eyes tracked without irises:
+/// MediaPipe's iris landmarks give 0.214 on the bundled astronaut and on W009.
+const IRIS_OVER_WIDTH: f32 = 0.21;
+
+/// The source eyeBlink from which an eye is closing (as in `transform::keep_blinks`): its
+/// opening shows lashes rather than an eyeball to extend (the fit's lids lag a fast blink).
+const CLOSING_EYE: f32 = 0.3;
+
+/// A pixel of the eye opening: centre, colour, luminance.
+type Px = ([f32; 2], [f32; 3], f32);
+
+/// The iris of an open eye as a disk, found as the dark part of the lid opening and fitted with
+/// the anatomical radius (the lids usually hide its top and often its bottom), with the mean
+/// colour of the iris and of the white beside it.
 struct Iris {
     centre: [f32; 2],
     radius: f32,
+    colour: [f32; 3],
     white: [f32; 3],
 }
 
 impl Iris {
-    /// The iris in the opening `src` of `frame`: the pixels between the lid bands darker than
-    /// halfway between their darkest and brightest; its radius half the widest dark row. None
-    /// when the opening shows no clear iris and white.
-    fn find(frame: &RgbImage, src: &[[f32; 2]]) -> Option<Iris> {
+    /// The iris in the opening `src` (a closed lid loop whose first and ninth points are the
+    /// corners) of `frame`, `tracked` when the tracker placed it (`[x, y, radius]`): the
+    /// pixels between the lid bands darker than halfway between their darkest and brightest
+    /// inside the disk give its colour, the brighter ones outside it the white. Untracked, the
+    /// disk is found from the dark pixels: their centre's x, a radius of [`IRIS_OVER_WIDTH`] of
+    /// the corners' distance, and the height whose circle best matches the dark rows' widths.
+    /// None when the opening shows no clear iris and white.
+    fn find(frame: &RgbImage, src: &[[f32; 2]], tracked: Option<[f32; 3]>) -> Option<Iris> {
         let (lo, hi) = bounds(src);
         let (fw, fh) = (frame.width() as f32, frame.height() as f32);
         let mut pixels = Vec::new();
@@ -480,38 +510,154 @@ impl Iris {
             return None;
         }
         let cut = 0.5 * (min + max);
-        type Px = ([f32; 2], [f32; 3], f32);
-        let (dark, light): (Vec<&Px>, Vec<&Px>) = pixels.iter().partition(|p| p.2 < cut);
-        if dark.is_empty() || light.is_empty() {
-            return None;
-        }
-        let n = dark.len() as f32;
-        let centre = [
-            dark.iter().map(|p| p.0[0]).sum::<f32>() / n,
-            dark.iter().map(|p| p.0[1]).sum::<f32>() / n,
-        ];
-        // Each row's dark extent, rows keyed by their pixel centre.
-        let mut rows: std::collections::BTreeMap<i32, (f32, f32)> = Default::default();
-        for p in &dark {
-            let e = rows.entry(p.0[1] as i32).or_insert((f32::MAX, f32::MIN));
-            *e = (e.0.min(p.0[0]), e.1.max(p.0[0]));
-        }
-        let widest = rows
-            .values()
-            .map(|(a, b)| b - a + 1.0)
-            .fold(0.0f32, f32::max);
-        let m = light.len() as f32;
-        let white = std::array::from_fn(|k| light.iter().map(|p| p.1[k]).sum::<f32>() / m);
+        let (centre, radius) = match tracked {
+            Some([x, y, r]) if r > 0.5 => ([x, y], r),
+            _ => Self::disk_of_dark(&pixels, cut, src)?,
+        };
+        let inside = |q: [f32; 2]| {
+            (q[0] - centre[0]).powi(2) + (q[1] - centre[1]).powi(2) <= radius * radius
+        };
+        let mean = |keep: &dyn Fn(&Px) -> bool| -> Option<[f32; 3]> {
+            let set: Vec<&Px> = pixels.iter().filter(|p| keep(p)).collect();
+            let n = set.len() as f32;
+            (!set.is_empty())
+                .then(|| std::array::from_fn(|k| set.iter().map(|p| p.1[k]).sum::<f32>() / n))
+        };
+        let colour = mean(&|p| p.2 < cut && inside(p.0))?;
+        // The white: the brighter half of the light pixels outside the iris (the rest is the
+        // lids' shade on it).
+        let mut light: Vec<f32> = pixels
+            .iter()
+            .filter(|p| p.2 >= cut && !inside(p.0))
+            .map(|p| p.2)
+            .collect();
+        light.sort_by(f32::total_cmp);
+        let bright = *light.get(light.len() / 2)?;
+        let white = mean(&|p| p.2 >= bright && !inside(p.0))?;
         Some(Iris {
             centre,
-            radius: 0.5 * widest,
+            radius,
+            colour,
             white,
         })
+    }
+
+    /// The iris disk (centre, radius) of an untracked eye from its dark `pixels` (luminance
+    /// below `cut`) in the opening `src`.
+    fn disk_of_dark(pixels: &[Px], cut: f32, src: &[[f32; 2]]) -> Option<([f32; 2], f32)> {
+        let dark: Vec<&Px> = pixels.iter().filter(|p| p.2 < cut).collect();
+        if dark.is_empty() {
+            return None;
+        }
+        let cx = dark.iter().map(|p| p.0[0]).sum::<f32>() / dark.len() as f32;
+        // Each row's run of dark pixels through the one nearest the centre's x (the lashes in
+        // the corners are dark too).
+        let mut rows: std::collections::BTreeMap<i32, Vec<f32>> = Default::default();
+        for p in &dark {
+            rows.entry(p.0[1] as i32).or_default().push(p.0[0]);
+        }
+        let half_widths: Vec<(f32, f32)> = rows
+            .iter_mut()
+            .filter_map(|(&y, xs)| {
+                xs.sort_by(f32::total_cmp);
+                let near = xs
+                    .iter()
+                    .enumerate()
+                    .min_by(|a, b| (a.1 - cx).abs().total_cmp(&(b.1 - cx).abs()))?
+                    .0;
+                if (xs[near] - cx).abs() > 1.5 {
+                    return None;
+                }
+                let (mut i, mut j) = (near, near);
+                while i > 0 && xs[i] - xs[i - 1] <= 1.5 {
+                    i -= 1;
+                }
+                while j + 1 < xs.len() && xs[j + 1] - xs[j] <= 1.5 {
+                    j += 1;
+                }
+                Some((y as f32 + 0.5, 0.5 * (xs[j] - xs[i] + 1.0)))
+            })
+            .collect();
+        let (a, b) = (src[0], src[src.len() / 2]);
+        let width = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        let radius = IRIS_OVER_WIDTH * width;
+        let (top, bottom) = (half_widths.first()?.0, half_widths.last()?.0);
+        // The centre's height: a circle of this radius is √(r² − (y − c)²) wide at row y.
+        let misfit = |c: f32| -> f32 {
+            half_widths
+                .iter()
+                .map(|&(y, h)| {
+                    let want = (radius * radius - (y - c).powi(2)).max(0.0).sqrt();
+                    (want - h).powi(2)
+                })
+                .sum()
+        };
+        let steps = 64;
+        let (from, to) = (bottom - radius, top + radius);
+        let cy = (0..=steps)
+            .map(|k| from + (to - from) * k as f32 / steps as f32)
+            .min_by(|&p, &q| misfit(p).total_cmp(&misfit(q)))?;
+        Some(([cx, cy], radius))
     }
 
     fn covers(&self, x: f32, y: f32) -> bool {
         (x - self.centre[0]).powi(2) + (y - self.centre[1]).powi(2) <= self.radius.powi(2)
     }
+
+    /// The colour of the eyeball at `q`, uncovered by a lid that opened beyond the source's
+    /// visible rows `shown` (top, bottom) of column `sx`: the iris mirrored from its visible part
+    /// about its centre (its limbal ring and texture), its mean colour where the mirror falls
+    /// outside what shows; elsewhere the white at `stretched` (the source row the target's
+    /// opening maps `q` to when stretched onto the source's, keeping the white's shading toward
+    /// the corners and lids), beside the iris where that row is iris, or the white's mean colour
+    /// where that falls outside the source's opening `src`.
+    fn uncovered(
+        &self,
+        frame: &RgbImage,
+        src: &[[f32; 2]],
+        q: [f32; 2],
+        sx: f32,
+        shown: (f32, f32),
+        stretched: f32,
+    ) -> [f32; 3] {
+        if !self.covers(q[0], q[1]) {
+            if !self.covers(sx, stretched) {
+                return bilinear(frame, sx, stretched);
+            }
+            // The stretched row is iris here: the white just beside the iris on that row.
+            let dy = stretched - self.centre[1];
+            let half = (self.radius * self.radius - dy * dy).max(0.0).sqrt() + 1.0;
+            let beside = if sx < self.centre[0] {
+                self.centre[0] - half
+            } else {
+                self.centre[0] + half
+            };
+            return match column_span(src, beside) {
+                Some((s0, s1)) if (s0..=s1).contains(&stretched) => {
+                    bilinear(frame, beside, stretched)
+                }
+                _ => self.white,
+            };
+        }
+        let mirrored = 2.0 * self.centre[1] - q[1];
+        if (shown.0..=shown.1).contains(&mirrored) && self.covers(sx, mirrored) {
+            bilinear(frame, sx, mirrored)
+        } else {
+            self.colour
+        }
+    }
+}
+
+/// One eye's lid openings (closed lid loops, image pixels) and its tracked iris.
+struct EyeOpening<'a> {
+    /// The target's opening.
+    dst: &'a [[f32; 2]],
+    /// The source's opening.
+    src: &'a [[f32; 2]],
+    /// The source frame's tracked iris `[x, y, radius]`, when tracked.
+    iris: Option<[f32; 3]>,
+    /// Whether the source's lids are closing (a blink): nothing of the eyeball is extended.
+    closing: bool,
 }
 
 /// Writes one eye's layer, column by column: the target opening `dst` shows the source frame's
@@ -520,19 +666,15 @@ impl Iris {
 /// and where the target opens beyond the source it is extended from the inner edge of the
 /// source's bands, never taken from the source's lid. A closed source eye (no eyeball to show)
 /// writes nothing.
-fn eye_layer(
-    frame: &RgbImage,
-    dst: &[[f32; 2]],
-    src: &[[f32; 2]],
-    rect: &Rect,
-    front: &mut Plane,
-    mask: &mut Plane,
-) {
+fn eye_layer(frame: &RgbImage, eye: &EyeOpening, rect: &Rect, front: &mut Plane, mask: &mut Plane) {
+    let (dst, src) = (eye.dst, eye.src);
     if polygon_area(src) < 4.0 || polygon_area(dst) < 1.0 {
         return;
     }
     let (src_lo, src_hi) = bounds(src);
-    let iris = Iris::find(frame, src);
+    let iris = (!eye.closing)
+        .then(|| Iris::find(frame, src, eye.iris))
+        .flatten();
     let rw = rect.x1 - rect.x0;
     let (lo, hi) = bounds(dst);
     let x0 = lo[0].floor().max(rect.x0 as f32) as usize;
@@ -578,11 +720,15 @@ fn eye_layer(
             } else if (inner0..=inner1).contains(&qy) {
                 bilinear(frame, sx, qy)
             } else {
-                // Uncovered eyeball: the iris continues as its disk, the white beside it.
-                let edge = qy.clamp(inner0, inner1);
+                // Uncovered eyeball: the iris's disk and the white beside it.
                 match &iris {
-                    Some(i) if !i.covers(qx, qy) && i.covers(sx, edge) => i.white,
-                    _ => bilinear(frame, sx, edge),
+                    Some(i) => {
+                        let (t0, t1) = (d0 + up, d1 - down);
+                        let t = ((qy - t0) / (t1 - t0).max(1e-3)).clamp(0.0, 1.0);
+                        let stretched = inner0 + t * (inner1 - inner0);
+                        i.uncovered(frame, src, [qx, qy], sx, (inner0, inner1), stretched)
+                    }
+                    None => bilinear(frame, sx, qy.clamp(inner0, inner1)),
                 }
             };
             let j = (y - rect.y0) * rw + (x - rect.x0);

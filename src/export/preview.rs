@@ -201,7 +201,7 @@ impl Preview {
             if *w != fit.weights {
                 edited = self
                     .compositor
-                    .compose(&mut result, pose, &fit.weights, w)
+                    .compose(&mut result, pose, &fit.weights, w, fit.irises_px.as_ref())
                     .is_some();
             }
         }

@@ -71,6 +71,8 @@ pub struct StillFace {
     pose: Pose,
     /// The fitted weights (ARKit order).
     pub weights: Vec<f32>,
+    /// The tracked irises (`[x, y, radius]` pixels, subject's left and right).
+    irises: Option<[[f32; 3]; 2]>,
     /// The network's reading of the untouched image.
     pub scores: [f32; 52],
 }
@@ -122,6 +124,7 @@ impl StillFace {
             lighting,
             pose,
             weights: frame.weights.clone(),
+            irises: frame.irises_px,
             scores,
         })
     }
@@ -143,7 +146,13 @@ impl StillFace {
             FaceAppearance::Warp,
         );
         let mut out = self.image.clone();
-        compositor.compose(&mut out, &self.pose, &self.weights, target);
+        compositor.compose(
+            &mut out,
+            &self.pose,
+            &self.weights,
+            target,
+            self.irises.as_ref(),
+        );
         out
     }
 

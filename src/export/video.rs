@@ -33,6 +33,7 @@ struct FrameEdit {
     pose: Pose,
     source: Vec<f32>,
     target: Vec<f32>,
+    irises: Option<[[f32; 3]; 2]>,
 }
 
 /// The per-frame work of an expression export, prepared before the export starts.
@@ -73,6 +74,7 @@ impl ExpressionEdit {
                     pose: f.pose?,
                     source: f.weights.clone(),
                     target: target.clone(),
+                    irises: f.irises_px,
                 })
             })
             .collect();
@@ -93,8 +95,13 @@ impl ExpressionEdit {
     /// Re-composites frame `index` in place; none when the frame is not edited.
     pub fn compose(&self, index: usize, image: &mut RgbImage) -> Option<Composite> {
         let edit = self.frames.get(index)?.as_ref()?;
-        self.compositor
-            .compose(image, &edit.pose, &edit.source, &edit.target)
+        self.compositor.compose(
+            image,
+            &edit.pose,
+            &edit.source,
+            &edit.target,
+            edit.irises.as_ref(),
+        )
     }
 }
 

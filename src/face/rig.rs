@@ -73,7 +73,7 @@ pub struct Rig {
 pub const ICT_RIG: &[u8] = include_bytes!("../../assets/face/ict_rig.bin");
 
 /// Recorded sha256 of [`ICT_RIG`].
-pub const ICT_RIG_SHA256: &str = "c7aaeb4ee61391ecfcb23c4e45bed4699171047bec4eb2b300d5bc18147b7c51";
+pub const ICT_RIG_SHA256: &str = "da55ac043bbdac6963a288f034ddeb897606fbbd62f0a979b21ebebefb54f6f8";
 
 /// Rounds of local relaxation [`Rig::shape`] tries on a folded patch before it scales the
 /// whole combination.

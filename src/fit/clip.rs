@@ -64,6 +64,10 @@ pub struct FrameFit {
     /// Eye angles in degrees from the irises, `[left yaw, left pitch, right yaw, right pitch]`
     /// (yaw toward the subject's left, pitch up; relative to the clip's median gaze).
     pub eyes_deg: Option<[f32; 4]>,
+    /// The tracked irises as image disks `[x, y, radius]` in pixels, `[subject's left, right]`
+    /// (478-landmark tracking only; older projects have none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub irises_px: Option<[[f32; 3]; 2]>,
 }
 
 /// The fitted clip.
@@ -232,6 +236,7 @@ pub fn fit_clip_with_rig(
                     error_px: Some(state.error_px as f32),
                     interocular_px: Some(interocular(points) as f32),
                     eyes_deg: eyes.map(|a| a.map(|x| x as f32)),
+                    irises_px: super::gaze::iris_disks(points),
                 });
                 previous = Some(state);
             }
@@ -244,6 +249,7 @@ pub fn fit_clip_with_rig(
                     error_px: None,
                     interocular_px: None,
                     eyes_deg: None,
+                    irises_px: None,
                 });
             }
         }
@@ -416,6 +422,11 @@ pub fn fill_short_gaps(frames: &mut [FrameFit]) {
                     lerp(f64::from(ea[d]), f64::from(eb[d])) as f32
                 }));
             }
+            if let (Some(ia), Some(ib)) = (a.irises_px, b.irises_px) {
+                frame.irises_px = Some(std::array::from_fn(|e| {
+                    std::array::from_fn(|d| lerp(f64::from(ia[e][d]), f64::from(ib[e][d])) as f32)
+                }));
+            }
             frame.weights = a
                 .weights
                 .iter()
@@ -441,6 +452,7 @@ mod tests {
             error_px: Some(0.5),
             interocular_px: Some(60.0),
             eyes_deg: Some([x; 4]),
+            irises_px: Some([[x; 3]; 2]),
         }
     }
 
@@ -452,6 +464,7 @@ mod tests {
             error_px: None,
             interocular_px: None,
             eyes_deg: None,
+            irises_px: None,
         }
     }
 

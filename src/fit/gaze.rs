@@ -37,6 +37,24 @@ pub fn iris_offsets(points: &[[f32; 3]]) -> Option<[f64; 4]> {
     Some([l.0, l.1, r.0, r.1])
 }
 
+/// The irises of one frame as image disks `[x, y, radius]`, pixels, `[subject's left, right]`:
+/// each iris landmark's centre and the mean distance of its four rim points. `None` without
+/// iris points.
+pub fn iris_disks(points: &[[f32; 3]]) -> Option<[[f32; 3]; 2]> {
+    if points.len() < 478 {
+        return None;
+    }
+    let disk = |centre: usize| {
+        let c = points[centre];
+        let radius = (centre + 1..centre + 5)
+            .map(|k| ((points[k][0] - c[0]).powi(2) + (points[k][1] - c[1]).powi(2)).sqrt())
+            .sum::<f32>()
+            / 4.0;
+        [c[0], c[1], radius]
+    };
+    Some([disk(LEFT[0]), disk(RIGHT[0])])
+}
+
 /// Per frame the eye angles in degrees, `[left yaw, left pitch, right yaw, right pitch]`, relative
 /// to the clip's median gaze; yaw positive toward the subject's left, pitch positive up.
 pub fn eye_angles(frames: &[Option<&[[f32; 3]]>]) -> Vec<Option<[f64; 4]>> {

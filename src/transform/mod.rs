@@ -244,6 +244,8 @@ pub struct Transformer {
     inner: Option<((usize, f64), (usize, f64))>,
     /// Per row of B̄: +1 for a y row of an upper-lip key vertex, −1 for a lower-lip one, else 0.
     sides: Vec<f64>,
+    /// The lids' aperture per weight, for keeping blinks.
+    lids: Option<LidRows>,
 }
 
 impl Transformer {
@@ -281,6 +283,7 @@ impl Transformer {
             inner: row_y(13).zip(row_y(14)),
             sides,
             rows,
+            lids: lid_rows(&rig),
         }
     }
 
@@ -421,7 +424,9 @@ impl Transformer {
                     .solve_offset(&a, &v, &offset)
                     .map_err(|source| TransformError::Solver { frame: i, source })?;
                 let mut solved = solved;
-                keep_blinks(&v, &mut solved);
+                if let Some(lids) = &self.lids {
+                    keep_blinks(lids, &v, &mut solved);
+                }
                 let e = timeline::envelope(segment, i);
                 let out = v
                     .iter()
@@ -484,25 +489,54 @@ impl Transformer {
 /// the eye counts as shut.
 pub const BLINK: (f64, f64) = (0.3, 0.6);
 
+/// Per eye (subject's left, right): its eyeBlink slot and the lid aperture's change per unit of
+/// each weight (upper minus lower lid mid-point height, 386 − 374 and 159 − 145, cm).
+type LidRows = [(usize, Vec<f64>); 2];
+
+/// The rig's [`LidRows`]; none without an eyeBlink slot.
+fn lid_rows(rig: &Rig) -> Option<LidRows> {
+    let eye = |side: &str, upper: usize, lower: usize| -> Option<(usize, Vec<f64>)> {
+        let blink = crate::face::rig::index(&format!("eyeBlink{side}"))?;
+        let rows = rig
+            .deltas
+            .iter()
+            .map(|d| f64::from(d[upper][1] - d[lower][1]))
+            .collect();
+        Some((blink, rows))
+    };
+    Some([eye("Left", 386, 374)?, eye("Right", 159, 145)?])
+}
+
 /// A blink in the source stays a blink: each eye's output eyeBlink is at least the source's, and
-/// the expression's change of eyeWide fades out as the source's lids close (a surprised target
-/// would otherwise hold them open through the blink, and the compositor would stretch the shut
-/// lids' lashes over the widened opening).
-fn keep_blinks(source: &[f64], out: &mut [f64]) {
-    for side in ["Left", "Right"] {
-        let (Some(blink), Some(wide)) = (
-            crate::face::rig::index(&format!("eyeBlink{side}")),
-            crate::face::rig::index(&format!("eyeWide{side}")),
-        ) else {
-            continue;
-        };
-        let (Some(&b), Some(&w)) = (source.get(blink), source.get(wide)) else {
+/// as the source's lids close, whatever the expression does to the lids (eyeWide, eyeSquint, the
+/// brows lifting the upper lid) fades out: the lid shapes' change fades, and eyeBlink rises to
+/// take back what the other shapes still open (a surprised target would otherwise hold the lids
+/// open through the blink, and the compositor would stretch the shut lids' lashes over the
+/// widened opening).
+fn keep_blinks(lids: &LidRows, source: &[f64], out: &mut [f64]) {
+    for (side, (blink, rows)) in ["Left", "Right"].into_iter().zip(lids) {
+        let Some(&b) = source.get(*blink) else {
             continue;
         };
         let t = ((b - BLINK.0) / (BLINK.1 - BLINK.0)).clamp(0.0, 1.0);
         let closing = t * t * (3.0 - 2.0 * t);
-        out[blink] = out[blink].max(b);
-        out[wide] = w + (1.0 - closing) * (out[wide] - w);
+        for lid in ["eyeWide", "eyeSquint"] {
+            if let Some(k) = crate::face::rig::index(&format!("{lid}{side}"))
+                && let Some(&w) = source.get(k)
+            {
+                out[k] = w + (1.0 - closing) * (out[k] - w);
+            }
+        }
+        out[*blink] = out[*blink].max(b);
+        let opened: f64 = rows
+            .iter()
+            .zip(source.iter().zip(out.iter()))
+            .map(|(a, (s, o))| a * (o - s))
+            .sum();
+        let per_blink = rows[*blink];
+        if opened > 0.0 && per_blink < 0.0 {
+            out[*blink] = (out[*blink] + closing * opened / -per_blink).min(1.0);
+        }
     }
 }
 
@@ -522,4 +556,62 @@ pub fn ensure_transformed(
     }
     project.transformed = Some(transform(project, models)?);
     Ok(true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Lid aperture of each eye (cm over the neutral's) at `w`.
+    fn apertures(lids: &LidRows, w: &[f64]) -> [f64; 2] {
+        lids.each_ref()
+            .map(|(_, rows)| rows.iter().zip(w).map(|(a, x)| a * x).sum())
+    }
+
+    #[test]
+    fn a_blink_stays_shut_under_raised_brows_and_an_open_eye_takes_the_expression() {
+        let rig = Rig::canonical(&Template::bundled());
+        let lids = lid_rows(&rig).unwrap();
+        let k = |n: &str| crate::face::rig::index(n).unwrap();
+        let surprised = |source: &[f64]| {
+            let mut out = source.to_vec();
+            for (n, w) in [
+                ("browInnerUp", 0.6),
+                ("browOuterUpLeft", 0.8),
+                ("browOuterUpRight", 0.8),
+                ("eyeWideLeft", 0.4),
+                ("eyeWideRight", 0.4),
+                ("eyeSquintLeft", 0.0),
+                ("eyeSquintRight", 0.0),
+            ] {
+                out[k(n)] = w;
+            }
+            out
+        };
+        for (blink, shut) in [(0.7, true), (0.1, false)] {
+            let mut source = vec![0.0; 52];
+            for n in ["eyeBlinkLeft", "eyeBlinkRight"] {
+                source[k(n)] = blink;
+            }
+            source[k("eyeSquintLeft")] = 0.2;
+            let wanted = surprised(&source);
+            let mut out = wanted.clone();
+            keep_blinks(&lids, &source, &mut out);
+            let (before, after) = (apertures(&lids, &source), apertures(&lids, &out));
+            let asked = apertures(&lids, &wanted);
+            for e in 0..2 {
+                assert!(asked[e] > before[e] + 0.05, "the target opens the lids");
+                if shut {
+                    // The brows' lift taken back by the blink: no more open than the source.
+                    assert!(
+                        after[e] <= before[e] + 1e-6,
+                        "eye {e}: {after:?} over {before:?}"
+                    );
+                } else {
+                    assert_eq!(out, wanted, "an open eye keeps the expression");
+                }
+            }
+            assert!(out[k("eyeBlinkLeft")] >= blink && out[k("eyeBlinkLeft")] <= 1.0);
+        }
+    }
 }
