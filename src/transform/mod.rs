@@ -225,8 +225,10 @@ pub const CLOSED_SHARE: f64 = 0.1;
 /// Openings (cm over the closed reading) from which the articulation term's change of the
 /// opening ramps in, and from which it is given in full: a fitted gap this close to closed may
 /// still be touching lips (on d20 the fit reads lips our tracker sees touching at up to 3 mm over
-/// the closed reading), and an added opening would part them.
-pub const CLOSURE_RAMP_CM: (f64, f64) = (0.3, 0.8);
+/// the closed reading), and an added opening would part them; a ramp this long adds the change
+/// as a gain on the opening rather than a step (W009 → surprised: MediaPipe's lip motion r 0.957
+/// against 0.879 over 3–8 mm).
+pub const CLOSURE_RAMP_CM: (f64, f64) = (0.4, 1.5);
 
 /// The articulation term may narrow the speech's opening to this fraction, never close it.
 pub const NARROWEST_OPENING: f64 = 0.25;
