@@ -16,13 +16,15 @@ use moodshift::transform::timeline::{parse_duration, parse_time};
 
 use crate::{EncodeArgs, cancel_flag, frame_progress, progress_bar};
 
-/// `moodshift export PROJECT -o OUT`.
+/// `moodshift export PROJECT -o OUT`; with `check`, the read-back of the output against the
+/// source at the end (`moodshift check`).
 pub fn run_export(
     project: &Path,
     output: &Path,
     appearance: AppearanceKind,
     models: &[std::path::PathBuf],
     encode: &EncodeArgs,
+    check: bool,
 ) -> anyhow::Result<()> {
     let set = ModelSet::with_user_models(models)?;
     let loaded = Project::load(project)?;
@@ -69,6 +71,15 @@ pub fn run_export(
         t.fps(),
         report.appearance_ms
     );
+    if check {
+        let loaded = Project::load(project)?;
+        let source = loaded.source_path(project);
+        let checks = crate::check_cmd::read_and_check(output, &source, Some(&loaded))?;
+        print!(
+            "read back (MediaPipe's blendshape network, output over input):\n{}",
+            moodshift::export::readback::report(&checks)
+        );
+    }
     Ok(())
 }
 
@@ -84,6 +95,7 @@ pub fn run_transform_video(
     output: &Path,
     appearance: AppearanceKind,
     encode: &EncodeArgs,
+    check: bool,
 ) -> anyhow::Result<()> {
     let project_path = output.with_extension("ron");
     if project_path.exists() && !encode.overwrite {
@@ -149,7 +161,7 @@ pub fn run_transform_video(
             project_path.display()
         );
     }
-    run_export(&project_path, output, appearance, &[], encode)?;
+    run_export(&project_path, output, appearance, &[], encode, check)?;
     println!("project: {}", project_path.display());
     Ok(())
 }
@@ -263,7 +275,7 @@ pub fn run_demo(output: &Path) -> anyhow::Result<()> {
         preset: moodshift::media::Preset::Medium,
         overwrite: true,
     };
-    run_export(&project, output, AppearanceKind::Warp, &[], &encode)?;
+    run_export(&project, output, AppearanceKind::Warp, &[], &encode, true)?;
     crate::run_curves(
         &project,
         &output.with_extension("livelink.csv"),

@@ -21,6 +21,7 @@ use moodshift::project::{Project, ProjectError};
 use moodshift::track::overlay::Overlay;
 use moodshift::track::{MeshModel, TrackError, TrackerSettings, track_video};
 
+mod check_cmd;
 mod export_cmd;
 mod segment_cmd;
 
@@ -161,6 +162,9 @@ enum Command {
         models: Vec<PathBuf>,
         #[command(flatten)]
         encode: EncodeArgs,
+        /// Skip the read-back of the output (`moodshift check`) at the end.
+        #[arg(long)]
+        no_check: bool,
     },
     /// One shot: a new project for IN (beside the output), tracking, one segment and the export.
     Transform {
@@ -190,6 +194,9 @@ enum Command {
         appearance: AppearanceKind,
         #[command(flatten)]
         encode: EncodeArgs,
+        /// Skip the read-back of the output (`moodshift check`) at the end.
+        #[arg(long)]
+        no_check: bool,
     },
     /// Write one frame of a project as source | result | result with the target mesh drawn over.
     Preview {
@@ -281,6 +288,21 @@ enum Command {
         /// Replace the output when it exists.
         #[arg(long)]
         overwrite: bool,
+    },
+    /// What MediaPipe's blendshape network sees change in an edited video: per segment, the
+    /// change each cue was asked for and the change seen in the output over the input.
+    Check {
+        /// The edited video.
+        output: PathBuf,
+        /// The video it was made from.
+        #[arg(long)]
+        against: PathBuf,
+        /// The project with the segments (default: the `.ron` beside the output or the input).
+        #[arg(long)]
+        project: Option<PathBuf>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
     },
     /// Report which expression a tracked project's frames most likely show, by the
     /// discriminators of the bundled (and given) models.
@@ -475,6 +497,12 @@ fn run(command: Command) -> anyhow::Result<()> {
             });
             run_train(from, to, source, &output, &projects, &settings, overwrite)
         }
+        Command::Check {
+            output,
+            against,
+            project,
+            json,
+        } => check_cmd::run_check(&output, &against, project.as_deref(), json),
         Command::Detect {
             project,
             start,
@@ -511,7 +539,8 @@ fn run(command: Command) -> anyhow::Result<()> {
             appearance,
             models,
             encode,
-        } => run_export(&project, &output, appearance, &models, &encode),
+            no_check,
+        } => run_export(&project, &output, appearance, &models, &encode, !no_check),
         Command::Transform {
             input,
             to,
@@ -522,6 +551,7 @@ fn run(command: Command) -> anyhow::Result<()> {
             output,
             appearance,
             encode,
+            no_check,
         } => run_transform_video(
             &input,
             to,
@@ -532,6 +562,7 @@ fn run(command: Command) -> anyhow::Result<()> {
             &output,
             appearance,
             &encode,
+            !no_check,
         ),
         Command::Preview {
             project,

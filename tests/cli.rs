@@ -33,6 +33,7 @@ fn every_command_has_help() {
         &["export", "--help"],
         &["transform", "--help"],
         &["preview", "--help"],
+        &["check", "--help"],
         &["segment", "--help"],
         &["segment", "add", "--help"],
         &["segment", "set", "--help"],
@@ -147,6 +148,41 @@ fn transcode_and_demo_write_their_outputs() {
     assert_eq!((sheet.width(), sheet.height()), (4 * 352, 2 * 288));
     let render = image::open(demo.with_extension("render.png")).unwrap();
     assert_eq!((render.width(), render.height()), (4 * 176, 144));
+    // The export reads its output back: the smile it asked for is seen.
+    assert!(out.contains("the edit shows"), "{out}");
+
+    // `moodshift check` on the same pair, as JSON: the network sees the carphone clip's smile
+    // rise by at least half of what the edit asked for (measured +0.48 of +0.49), and its
+    // input read as it was tracked.
+    let o = moodshift(&[
+        "check",
+        demo.to_str().unwrap(),
+        "--against",
+        carphone.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let checks: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let segment = &checks[0];
+    assert_eq!(segment["label"], "segment 1: happy");
+    assert_eq!(segment["frames_read"], 120);
+    let smile = segment["cues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["cue"] == "mouthSmile")
+        .unwrap();
+    let (input, output, asked) = (
+        smile["input"].as_f64().unwrap(),
+        smile["output"].as_f64().unwrap(),
+        smile["asked"].as_f64().unwrap(),
+    );
+    assert!(input < 0.1, "carphone does not smile: {input}");
+    assert!(asked > 0.3, "the happy edit asks for a smile: {asked}");
+    assert!(
+        output - input >= 0.5 * asked,
+        "{input} → {output}, asked {asked}"
+    );
 }
 
 #[test]

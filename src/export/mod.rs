@@ -3,5 +3,6 @@
 
 pub mod curves;
 pub mod preview;
+pub mod readback;
 pub mod still;
 pub mod video;

@@ -1,0 +1,316 @@
+//! Read-back of an edited video: what a face reader sees. Both videos are tracked with the
+//! project's tracker and every frame's 478 landmarks are read by MediaPipe's blendshape network
+//! (the critic the rig is calibrated against); per segment, the change the edit asked for (the
+//! transformed curves against the tracked ones) is set beside the change the network sees in the
+//! output over the input, cue by cue (a cue is a shape or its left/right pair, as in
+//! `../shared/tools/eval/readback.py`).
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+
+use crate::face::blendshapes::BlendshapeNet;
+use crate::face::check::reindex;
+use crate::face::rig::index;
+use crate::fit::Presence;
+use crate::project::Project;
+use crate::track::{TrackerSettings, track_video};
+
+/// The cues, each the mean of its shapes (ARKit names; a name without a side stands for its
+/// left and right shapes); the shapes the network never reports (cheekSquint, cheekPuff,
+/// noseSneer, tongueOut; docs/RIG.md) are left out.
+pub const CUES: [&str; 13] = [
+    "mouthSmile",
+    "mouthFrown",
+    "mouthUpperUp",
+    "mouthLowerDown",
+    "mouthStretch",
+    "mouthPress",
+    "jawOpen",
+    "browDown",
+    "browInnerUp",
+    "browOuterUp",
+    "eyeSquint",
+    "eyeWide",
+    "eyeBlink",
+];
+
+/// A requested change this large (weight units) is one the read-back should show.
+pub const ASKED: f32 = 0.1;
+
+/// An asked change counts as seen when the read-back shows at least this share of it, same sign.
+pub const SEEN_SHARE: f32 = 0.5;
+
+/// The weight slots of a cue.
+fn slots(cue: &str) -> Vec<usize> {
+    match index(cue) {
+        Some(k) => vec![k],
+        None => ["Left", "Right"]
+            .iter()
+            .filter_map(|side| index(&format!("{cue}{side}")))
+            .collect(),
+    }
+}
+
+/// The mean of a cue over 52 ARKit-ordered values.
+fn cue_of(cue: &str, values: &[f32]) -> f32 {
+    let s = slots(cue);
+    s.iter()
+        .map(|&k| values.get(k).copied().unwrap_or(0.0))
+        .sum::<f32>()
+        / s.len().max(1) as f32
+}
+
+/// The network's reading of every frame of a video (ARKit order), none where no face is found.
+pub struct VideoReading {
+    /// Per frame, the 52 scores.
+    pub frames: Vec<Option<[f32; 52]>>,
+}
+
+impl VideoReading {
+    /// Tracks `path` and reads every frame; `progress` gets (frames done, total).
+    pub fn of(
+        path: &Path,
+        net: &BlendshapeNet,
+        progress: &dyn Fn(usize, usize),
+        cancel: &AtomicBool,
+    ) -> anyhow::Result<Self> {
+        let track = track_video(path, TrackerSettings::default(), progress, cancel)
+            .with_context(|| format!("{}: could not be tracked", path.display()))?;
+        let frames = track
+            .frames
+            .iter()
+            .map(|f| {
+                let f = f.as_ref().filter(|f| f.points.len() >= 478)?;
+                net.scores_for_landmarks(&f.points)
+                    .ok()
+                    .map(|s| reindex(&s))
+            })
+            .collect();
+        Ok(VideoReading { frames })
+    }
+}
+
+/// One cue of a span: the change asked for (none without a project) and the change seen.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CueChange {
+    /// The cue's name (see [`CUES`]).
+    pub cue: String,
+    /// The input's mean reading.
+    pub input: f32,
+    /// The output's mean reading.
+    pub output: f32,
+    /// Transformed minus tracked weights, mean over the span's edited frames.
+    pub asked: Option<f32>,
+}
+
+impl CueChange {
+    /// Output minus input.
+    pub fn seen(&self) -> f32 {
+        self.output - self.input
+    }
+
+    /// Whether the change was asked for (at least [`ASKED`]) and is seen (at least
+    /// [`SEEN_SHARE`] of it, same sign); none when nothing was asked.
+    pub fn shows(&self) -> Option<bool> {
+        let asked = self.asked.filter(|a| a.abs() >= ASKED)?;
+        Some(self.seen() * asked.signum() >= SEEN_SHARE * asked.abs())
+    }
+}
+
+/// The read-back of one span of frames.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SpanCheck {
+    /// What the span is (`segment 1: happy`, or `whole clip`).
+    pub label: String,
+    /// First frame.
+    pub start: usize,
+    /// One past the last frame.
+    pub end: usize,
+    /// Frames where both videos show a face.
+    pub frames_read: usize,
+    /// The cues, in [`CUES`] order.
+    pub cues: Vec<CueChange>,
+}
+
+impl SpanCheck {
+    /// The asked cues, and whether each shows.
+    pub fn asked(&self) -> impl Iterator<Item = (&CueChange, bool)> {
+        self.cues.iter().filter_map(|c| c.shows().map(|s| (c, s)))
+    }
+
+    /// Whether the edit is seen: some asked cue shows (none when nothing was asked).
+    pub fn seen(&self) -> Option<bool> {
+        let mut asked = self.asked().peekable();
+        asked.peek()?;
+        Some(asked.any(|(_, s)| s))
+    }
+}
+
+/// One frame's readings of the input and the output.
+type Pair = ([f32; 52], [f32; 52]);
+
+/// Compares the readings of `input` and `output` over `[start, end)`; `asked` gives a frame's
+/// (tracked, transformed) weights where the edit changes it.
+fn span(
+    label: String,
+    (start, end): (usize, usize),
+    input: &VideoReading,
+    output: &VideoReading,
+    asked: &dyn Fn(usize) -> Option<(Vec<f32>, Vec<f32>)>,
+) -> SpanCheck {
+    let both: Vec<Pair> = (start..end)
+        .filter_map(|n| Some(((*input.frames.get(n)?)?, (*output.frames.get(n)?)?)))
+        .collect();
+    let edits: Vec<(Vec<f32>, Vec<f32>)> = (start..end).filter_map(asked).collect();
+    let cues = CUES
+        .iter()
+        .map(|&cue| {
+            let mean = |f: &dyn Fn(&Pair) -> f32| {
+                both.iter().map(f).sum::<f32>() / both.len().max(1) as f32
+            };
+            let asked = (!edits.is_empty()).then(|| {
+                edits
+                    .iter()
+                    .map(|(s, t)| cue_of(cue, t) - cue_of(cue, s))
+                    .sum::<f32>()
+                    / edits.len() as f32
+            });
+            CueChange {
+                cue: cue.to_string(),
+                input: mean(&|b| cue_of(cue, &b.0)),
+                output: mean(&|b| cue_of(cue, &b.1)),
+                asked,
+            }
+        })
+        .collect();
+    SpanCheck {
+        label,
+        start,
+        end,
+        frames_read: both.len(),
+        cues,
+    }
+}
+
+/// The read-back of an edit: per segment of `project` (its transformed curves against its
+/// tracked ones), or the whole clip when there is no project.
+pub fn check(
+    input: &VideoReading,
+    output: &VideoReading,
+    project: Option<&Project>,
+) -> Vec<SpanCheck> {
+    let frames = input.frames.len().min(output.frames.len());
+    let Some(project) = project else {
+        return vec![span(
+            "whole clip".into(),
+            (0, frames),
+            input,
+            output,
+            &|_| None,
+        )];
+    };
+    let perf = project.performance.as_ref();
+    let curves = project.transformed.as_ref();
+    let asked = |n: usize| {
+        let f = perf?.frames.get(n)?;
+        let t = curves?.frames.get(n)?;
+        (f.presence != Presence::Absent && f.weights.len() == t.len())
+            .then(|| (f.weights.clone(), t.clone()))
+    };
+    project
+        .segments
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let label = format!("segment {}: {}", i + 1, s.expression);
+            span(label, (s.start, s.end.min(frames)), input, output, &asked)
+        })
+        .collect()
+}
+
+/// The checks as text: per span, each cue asked for or seen (|change| ≥ 0.05) with both
+/// changes, and whether the edit is seen.
+pub fn report(checks: &[SpanCheck]) -> String {
+    let mut out = String::new();
+    for c in checks {
+        out += &format!(
+            "{} (frames {}–{}, read in {}):\n",
+            c.label,
+            c.start,
+            c.end.saturating_sub(1),
+            c.frames_read
+        );
+        for cue in &c.cues {
+            let asked = cue.asked.unwrap_or(0.0);
+            if asked.abs() < 0.05 && cue.seen().abs() < 0.05 {
+                continue;
+            }
+            let verdict = match cue.shows() {
+                Some(true) => "  seen",
+                Some(false) => "  NOT SEEN",
+                None => "",
+            };
+            let asked = cue
+                .asked
+                .map_or(String::new(), |a| format!("asked {a:+.2}, "));
+            out += &format!(
+                "  {:<14} {asked}seen {:+.2} ({:.2} → {:.2}){verdict}\n",
+                cue.cue,
+                cue.seen(),
+                cue.input,
+                cue.output
+            );
+        }
+        match c.seen() {
+            Some(true) => out += "  the edit shows\n",
+            Some(false) => {
+                out += "  the edit does NOT show: no cue asked for moves half as far as asked\n"
+            }
+            None => {}
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reading(smile: f32, frames: usize) -> VideoReading {
+        let mut s = [0.0f32; 52];
+        for k in slots("mouthSmile") {
+            s[k] = smile;
+        }
+        VideoReading {
+            frames: vec![Some(s); frames],
+        }
+    }
+
+    #[test]
+    fn a_change_counts_as_seen_when_half_of_it_shows() {
+        let (input, output) = (reading(0.1, 10), reading(0.4, 10));
+        let asked = |big: f32| {
+            move |_| {
+                let mut t = vec![0.0; 52];
+                for k in slots("mouthSmile") {
+                    t[k] = big;
+                }
+                Some((vec![0.0; 52], t))
+            }
+        };
+        let seen = span("s".into(), (0, 10), &input, &output, &asked(0.5));
+        let smile = &seen.cues[0];
+        assert_eq!(smile.cue, "mouthSmile");
+        assert!((smile.seen() - 0.3).abs() < 1e-6);
+        assert_eq!(smile.shows(), Some(true));
+        assert_eq!(seen.seen(), Some(true));
+        let unseen = span("s".into(), (0, 10), &input, &output, &asked(0.8));
+        assert_eq!(unseen.seen(), Some(false));
+        assert!(report(&[unseen]).contains("NOT SEEN"));
+        let plain = span("s".into(), (0, 10), &input, &output, &|_| None);
+        assert_eq!(plain.seen(), None);
+    }
+}
