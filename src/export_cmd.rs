@@ -10,6 +10,7 @@ use moodshift::appearance::clip::{AppearanceSettings, ProjectRenderer};
 use moodshift::export::video::{AppearanceKind, ExportOptions, ExpressionEdit, export_project};
 use moodshift::mapping::{Expression, ModelSet};
 use moodshift::media::{EncodeSettings, FrameReader};
+use moodshift::project::readback::ReadbackRecord;
 use moodshift::project::{Project, Segment};
 use moodshift::track::TrackerSettings;
 use moodshift::transform::timeline::{parse_duration, parse_time};
@@ -72,13 +73,22 @@ pub fn run_export(
         report.appearance_ms
     );
     if check {
-        let loaded = Project::load(project)?;
+        let mut loaded = Project::load(project)?;
         let source = loaded.source_path(project);
-        let checks = crate::check_cmd::read_and_check(output, &source, Some(&loaded))?;
+        let spans = crate::check_cmd::read_and_check(output, &source, Some(&loaded))?;
         print!(
             "read back (MediaPipe's blendshape network, output over input):\n{}",
-            moodshift::export::readback::report(&checks)
+            moodshift::export::readback::report(&spans)
         );
+        // Kept in the project for the editor's inspector.
+        if let Some(curves) = loaded.transformed.as_ref().map(|t| t.fingerprint.clone()) {
+            loaded.readback = Some(ReadbackRecord {
+                output: std::path::absolute(output).unwrap_or_else(|_| output.to_path_buf()),
+                curves,
+                spans,
+            });
+            loaded.save(project)?;
+        }
     }
     Ok(())
 }

@@ -148,8 +148,14 @@ fn transcode_and_demo_write_their_outputs() {
     assert_eq!((sheet.width(), sheet.height()), (4 * 352, 2 * 288));
     let render = image::open(demo.with_extension("render.png")).unwrap();
     assert_eq!((render.width(), render.height()), (4 * 176, 144));
-    // The export reads its output back: the smile it asked for is seen.
+    // The export reads its output back: the smile it asked for is seen, and the project keeps
+    // the read-back of the curves it exported.
     assert!(out.contains("the edit shows"), "{out}");
+    let project = moodshift::project::Project::load(&demo.with_extension("ron")).unwrap();
+    let record = project.readback.as_ref().expect("the read-back is kept");
+    assert_eq!(record.curves, project.transformed.as_ref().unwrap().fingerprint);
+    assert_eq!(record.spans.len(), 1);
+    assert_eq!(record.spans[0].seen(), Some(true));
 
     // `moodshift check` on the same pair, as JSON: the network sees the carphone clip's smile
     // rise by at least half of what the edit asked for (measured +0.48 of +0.49), and its

@@ -1154,6 +1154,7 @@ impl Editor {
                 };
                 let mut s = segments[k].clone();
                 ui.heading(format!("Segment {}", k + 1));
+                readback_lines(ui, &doc.project, k);
                 let mut changed: Option<(&str, bool)> = None;
                 ui.horizontal(|ui| {
                     egui::ComboBox::new("segment-expression", "expression")
@@ -1479,5 +1480,46 @@ impl Editor {
         if exr {
             self.start_exr_export();
         }
+    }
+}
+
+/// The last checked export's read-back of segment `k` (`moodshift export`): each cue it asked
+/// for, what MediaPipe's blendshape network saw, and whether the edit shows.
+fn readback_lines(ui: &mut egui::Ui, project: &moodshift::project::Project, k: usize) {
+    let Some(record) = project.readback.as_ref() else {
+        return;
+    };
+    let Some(span) = record.spans.get(k) else {
+        return;
+    };
+    let current = project
+        .transformed
+        .as_ref()
+        .is_some_and(|t| t.fingerprint == record.curves);
+    ui.label(if current {
+        "Read back in the last export:"
+    } else {
+        "Read back in the last export (of an earlier edit):"
+    });
+    for (cue, shows) in span.asked() {
+        ui.label(format!(
+            "  {} asked {:+.2}, seen {:+.2}{}",
+            cue.cue,
+            cue.asked.unwrap_or(0.0),
+            cue.seen(),
+            if shows { "" } else { " — not seen" }
+        ));
+    }
+    match span.seen() {
+        Some(true) => {
+            ui.label("  the edit shows");
+        }
+        Some(false) => {
+            ui.colored_label(
+                egui::Color32::from_rgb(220, 120, 40),
+                "  the edit does not show",
+            );
+        }
+        None => {}
     }
 }

@@ -9,13 +9,13 @@ use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
-use serde::{Deserialize, Serialize};
 
 use crate::face::blendshapes::BlendshapeNet;
 use crate::face::check::reindex;
 use crate::face::rig::index;
 use crate::fit::Presence;
 use crate::project::Project;
+pub use crate::project::readback::{ASKED, CueChange, ReadbackRecord, SEEN_SHARE, SpanCheck};
 use crate::track::{TrackerSettings, track_video};
 
 /// The cues, each the mean of its shapes (ARKit names; a name without a side stands for its
@@ -36,12 +36,6 @@ pub const CUES: [&str; 13] = [
     "eyeWide",
     "eyeBlink",
 ];
-
-/// A requested change this large (weight units) is one the read-back should show.
-pub const ASKED: f32 = 0.1;
-
-/// An asked change counts as seen when the read-back shows at least this share of it, same sign.
-pub const SEEN_SHARE: f32 = 0.5;
 
 /// The weight slots of a cue.
 fn slots(cue: &str) -> Vec<usize> {
@@ -90,62 +84,6 @@ impl VideoReading {
             })
             .collect();
         Ok(VideoReading { frames })
-    }
-}
-
-/// One cue of a span: the change asked for (none without a project) and the change seen.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct CueChange {
-    /// The cue's name (see [`CUES`]).
-    pub cue: String,
-    /// The input's mean reading.
-    pub input: f32,
-    /// The output's mean reading.
-    pub output: f32,
-    /// Transformed minus tracked weights, mean over the span's edited frames.
-    pub asked: Option<f32>,
-}
-
-impl CueChange {
-    /// Output minus input.
-    pub fn seen(&self) -> f32 {
-        self.output - self.input
-    }
-
-    /// Whether the change was asked for (at least [`ASKED`]) and is seen (at least
-    /// [`SEEN_SHARE`] of it, same sign); none when nothing was asked.
-    pub fn shows(&self) -> Option<bool> {
-        let asked = self.asked.filter(|a| a.abs() >= ASKED)?;
-        Some(self.seen() * asked.signum() >= SEEN_SHARE * asked.abs())
-    }
-}
-
-/// The read-back of one span of frames.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SpanCheck {
-    /// What the span is (`segment 1: happy`, or `whole clip`).
-    pub label: String,
-    /// First frame.
-    pub start: usize,
-    /// One past the last frame.
-    pub end: usize,
-    /// Frames where both videos show a face.
-    pub frames_read: usize,
-    /// The cues, in [`CUES`] order.
-    pub cues: Vec<CueChange>,
-}
-
-impl SpanCheck {
-    /// The asked cues, and whether each shows.
-    pub fn asked(&self) -> impl Iterator<Item = (&CueChange, bool)> {
-        self.cues.iter().filter_map(|c| c.shows().map(|s| (c, s)))
-    }
-
-    /// Whether the edit is seen: some asked cue shows (none when nothing was asked).
-    pub fn seen(&self) -> Option<bool> {
-        let mut asked = self.asked().peekable();
-        asked.peek()?;
-        Some(asked.any(|(_, s)| s))
     }
 }
 

@@ -5,6 +5,7 @@
 
 pub mod fingerprint;
 pub mod landmarks;
+pub mod readback;
 pub mod track;
 
 use std::path::{Path, PathBuf};
@@ -332,6 +333,9 @@ pub struct Project {
     /// The transformed curves, when computed (`moodshift curves --transformed`, export).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub transformed: Option<TransformedCurves>,
+    /// The read-back of the last checked export (`moodshift export` / `transform`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub readback: Option<readback::ReadbackRecord>,
 }
 
 #[derive(Deserialize)]
@@ -379,6 +383,7 @@ impl Project {
             mapping_models: Vec::new(),
             transform: TransformSettings::default(),
             transformed: None,
+            readback: None,
         })
     }
 
