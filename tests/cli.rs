@@ -153,7 +153,10 @@ fn transcode_and_demo_write_their_outputs() {
     assert!(out.contains("the edit shows"), "{out}");
     let project = moodshift::project::Project::load(&demo.with_extension("ron")).unwrap();
     let record = project.readback.as_ref().expect("the read-back is kept");
-    assert_eq!(record.curves, project.transformed.as_ref().unwrap().fingerprint);
+    assert_eq!(
+        record.curves,
+        project.transformed.as_ref().unwrap().fingerprint
+    );
     assert_eq!(record.spans.len(), 1);
     assert_eq!(record.spans[0].seen(), Some(true));
 

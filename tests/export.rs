@@ -521,3 +521,58 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
     }
     assert!(failures.is_empty(), "{failures:#?}");
 }
+
+/// Issue 19's "removing an expression" on W009's posed happy and angry clips (skipped without
+/// `../shared/media`): the held expression is not absorbed into the estimated neutral, so an edit
+/// to neutral takes it away — MediaPipe's blendshape network on the re-tracked output reads the
+/// smile down by at least 0.25 (measured 0.45 → 0.06 here, 0.12 through `moodshift transform`
+/// with its 0.3 s eases; 0.45 → 0.25 when the identity rounds did not hold the expression) and
+/// the lowered brows up by at least 0.1 (0.22 → 0.06; no change before).
+#[test]
+fn an_edit_to_neutral_takes_away_a_held_expression() {
+    use moodshift::export::readback::{VideoReading, check};
+    use moodshift::face::blendshapes::BlendshapeNet;
+    let net = BlendshapeNet::load().unwrap();
+    for (clip, source, cue, drop) in [
+        (
+            "mead/W009_front_happy_level3_001.mp4",
+            "happy",
+            "mouthSmile",
+            0.25,
+        ),
+        (
+            "mead/W009_front_angry_level3_001.mp4",
+            "angry",
+            "browDown",
+            0.1,
+        ),
+    ] {
+        let Some(clip) = common::shared_media(clip) else {
+            eprintln!("skipped: ../shared/media is absent");
+            return;
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let (video, path) = tracked_copy(dir.path(), &clip, "clip");
+        let mut project = Project::load(&path).unwrap();
+        let frames = project.video.frames;
+        project
+            .segments
+            .push(Segment::new(0, frames, "neutral").from_source(source));
+        project.save(&path).unwrap();
+        let out = dir.path().join("out.mp4");
+        export_project(&path, &out, ModelSet::bundled(), &options()).unwrap();
+        let never = AtomicBool::new(false);
+        let input = VideoReading::of(&video, &net, &|_, _| {}, &never).unwrap();
+        let output = VideoReading::of(&out, &net, &|_, _| {}, &never).unwrap();
+        let project = Project::load(&path).unwrap();
+        let span = &check(&input, &output, Some(&project))[0];
+        let c = span.cues.iter().find(|c| c.cue == cue).unwrap();
+        eprintln!("{source} → neutral: {cue} {:.2} → {:.2}", c.input, c.output);
+        assert!(span.frames_read >= frames * 9 / 10, "{}", span.frames_read);
+        assert!(
+            c.input - c.output >= drop,
+            "{source} → neutral: {cue} {c:?}"
+        );
+        assert_eq!(span.seen(), Some(true), "{span:?}");
+    }
+}

@@ -73,7 +73,7 @@ pub struct Rig {
 pub const ICT_RIG: &[u8] = include_bytes!("../../assets/face/ict_rig.bin");
 
 /// Recorded sha256 of [`ICT_RIG`].
-pub const ICT_RIG_SHA256: &str = "da55ac043bbdac6963a288f034ddeb897606fbbd62f0a979b21ebebefb54f6f8";
+pub const ICT_RIG_SHA256: &str = "0e8613c434f53cb79f12eeff54973f9a00b663ba72ceec7150522ec22af56e1e";
 
 /// Rounds of local relaxation [`Rig::shape`] tries on a folded patch before it scales the
 /// whole combination.

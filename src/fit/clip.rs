@@ -101,6 +101,10 @@ impl ClipFit {
     }
 }
 
+/// The network prior's weight in the identity rounds (the fit's own is
+/// [`FitSettings::network_prior`]).
+const IDENTITY_NETWORK_PRIOR: f64 = 0.5;
+
 /// MediaPipe's blendshape network's reading of every frame with 478 landmarks (ARKit order), for
 /// the fit's network prior; none where it is off, the frame has no irises, or the network does
 /// not load.
@@ -197,18 +201,34 @@ pub fn fit_clip_with_rig(
     } else {
         IDENTITY_ROUNDS
     };
+    let readings = network_readings(frames, settings);
+    // The identity rounds hold each keyframe's expression near the network's reading, so that
+    // an expression held through the clip stays in the weights, not in the estimated neutral.
+    let anchored = FitSettings {
+        network_prior: if settings.network_prior > 0.0 {
+            settings.network_prior.max(IDENTITY_NETWORK_PRIOR)
+        } else {
+            0.0
+        },
+        ..settings
+    };
     for _ in 0..rounds {
         let rig = subject_rig(&neutral);
-        let model = FitModel::new(&rig, settings);
+        let model = FitModel::new(&rig, anchored);
         let states: Vec<(usize, FrameState)> = keys
             .par_iter()
-            .map(|&k| (k, model.fit(&camera, frames[k].expect("key"), None, None)))
+            .map(|&k| {
+                let read = readings[k].as_ref();
+                (
+                    k,
+                    model.fit_read(&camera, frames[k].expect("key"), None, None, read),
+                )
+            })
             .collect();
         neutral = refine_identity(template, &neutral, &rig, &camera, frames, &states);
     }
     let model = FitModel::new(&subject_rig(&neutral), settings);
     let eyes = super::gaze::eye_angles(frames);
-    let readings = network_readings(frames, settings);
     let mut out = Vec::with_capacity(frames.len());
     let mut previous: Option<FrameState> = None;
     for ((face, eyes), reading) in frames.iter().zip(&eyes).zip(&readings) {
