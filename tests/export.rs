@@ -27,6 +27,26 @@ fn tracked_copy(dir: &Path, clip: &Path, name: &str) -> (PathBuf, PathBuf) {
     (video, path)
 }
 
+/// A tracked copy of `clip` in `dir` with one segment over the whole clip from `source` to
+/// `target`, exported to `out.mp4`: (video, project, output).
+fn exported_whole(
+    dir: &Path,
+    clip: &Path,
+    source: &str,
+    target: &str,
+) -> (PathBuf, PathBuf, PathBuf) {
+    let (video, path) = tracked_copy(dir, clip, "clip");
+    let mut project = Project::load(&path).unwrap();
+    let frames = project.video.frames;
+    project
+        .segments
+        .push(Segment::new(0, frames, target).from_source(source));
+    project.save(&path).unwrap();
+    let out = dir.join("out.mp4");
+    export_project(&path, &out, ModelSet::bundled(), &options()).unwrap();
+    (video, path, out)
+}
+
 /// A tracked project of the demo clip in a fresh folder, with one neutral → sad segment (frames
 /// 30–100, 5-frame eases).
 fn tracked_demo(dir: &Path) -> PathBuf {
@@ -376,15 +396,7 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
             return;
         };
         let dir = tempfile::tempdir().unwrap();
-        let (video, path) = tracked_copy(dir.path(), &clip, "clip");
-        let mut project = Project::load(&path).unwrap();
-        let frames = project.video.frames;
-        project
-            .segments
-            .push(Segment::new(0, frames, "surprised").from_source("neutral"));
-        project.save(&path).unwrap();
-        let out = dir.path().join("out.mp4");
-        export_project(&path, &out, ModelSet::bundled(), &options()).unwrap();
+        let (video, path, out) = exported_whole(dir.path(), &clip, "neutral", "surprised");
         let project = Project::load(&path).unwrap();
         let perf = project.performance.as_ref().unwrap();
         let targets = &project.transformed.as_ref().unwrap().frames;
@@ -552,19 +564,12 @@ fn an_edit_to_neutral_takes_away_a_held_expression() {
             return;
         };
         let dir = tempfile::tempdir().unwrap();
-        let (video, path) = tracked_copy(dir.path(), &clip, "clip");
-        let mut project = Project::load(&path).unwrap();
-        let frames = project.video.frames;
-        project
-            .segments
-            .push(Segment::new(0, frames, "neutral").from_source(source));
-        project.save(&path).unwrap();
-        let out = dir.path().join("out.mp4");
-        export_project(&path, &out, ModelSet::bundled(), &options()).unwrap();
+        let (video, path, out) = exported_whole(dir.path(), &clip, source, "neutral");
         let never = AtomicBool::new(false);
         let input = VideoReading::of(&video, &net, &|_, _| {}, &never).unwrap();
         let output = VideoReading::of(&out, &net, &|_, _| {}, &never).unwrap();
         let project = Project::load(&path).unwrap();
+        let frames = project.video.frames;
         let span = &check(&input, &output, Some(&project))[0];
         let c = span.cues.iter().find(|c| c.cue == cue).unwrap();
         eprintln!("{source} → neutral: {cue} {:.2} → {:.2}", c.input, c.output);
