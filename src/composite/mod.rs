@@ -391,8 +391,8 @@ impl FaceCompositor {
         }
         // The eye layers: the eyeball stays where it is (same pose, same gaze), so inside the
         // target's lid opening each pixel shows the source's eye at the same place; where the
-        // target opens wider than the source, the eyeball is extended from just inside the
-        // source's opening, never taken from the source's lid.
+        // target opens wider than the source, the uncovered eyeball is drawn (the tracked iris,
+        // the white beside it), never taken from the source's lid.
         for (e, left) in [true, false].into_iter().enumerate() {
             let ring = eye_loop(left);
             let eye_dst: Vec<[f32; 2]> = ring.iter().map(|&i| dst.xy[i]).collect();
@@ -663,9 +663,10 @@ struct EyeOpening<'a> {
 /// Writes one eye's layer, column by column: the target opening `dst` shows the source frame's
 /// eye from the source opening `src`. Each lid's margin band ([`LID_BAND`]: lashes, wet line)
 /// follows its lid; between the bands the eyeball stays where it is (same pose, same gaze),
-/// and where the target opens beyond the source it is extended from the inner edge of the
-/// source's bands, never taken from the source's lid. A closed source eye (no eyeball to show)
-/// writes nothing.
+/// and where the target opens beyond the source the uncovered eyeball is drawn
+/// ([`Iris::uncovered`]), never taken from the source's lid; a closing eye (or one without a
+/// clear iris) extends the inner edge of the source's bands instead. A closed source eye (no
+/// eyeball to show) writes nothing.
 fn eye_layer(frame: &RgbImage, eye: &EyeOpening, rect: &Rect, front: &mut Plane, mask: &mut Plane) {
     let (dst, src) = (eye.dst, eye.src);
     if polygon_area(src) < 4.0 || polygon_area(dst) < 1.0 {
