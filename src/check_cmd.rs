@@ -41,6 +41,10 @@ pub fn read_and_check(
     input: &Path,
     project: Option<&Project>,
 ) -> anyhow::Result<Vec<SpanCheck>> {
+    // Both videos must open before either is tracked.
+    for path in [input, output] {
+        moodshift::media::probe(path).map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
     let net = BlendshapeNet::load()
         .map_err(anyhow::Error::msg)
         .context("the blendshape network could not be loaded")?;

@@ -84,6 +84,12 @@ fn errors_are_one_line_with_a_failure_exit() {
             junk.display().to_string(),
             dir.path().join("o.mp4").display().to_string(),
         ],
+        vec![
+            "check".into(),
+            junk.display().to_string(),
+            "--against".into(),
+            sample.display().to_string(),
+        ],
     ];
     for args in cases {
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
