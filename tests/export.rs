@@ -481,7 +481,7 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
             wanted / open.len() as f32,
             open.len()
         );
-        // Issue 18 asks 70 %; the tracker reads 58 % (d20) and 69 % (W009) of the mesh's
+        // Issue 18 asks 70 %; the tracker reads 56 % (d20) and 71 % (W009) of the mesh's
         // widening now that the uncovered eyeball shows its white above the iris (before: the
         // iris smeared upward, 52 % and 73 %). This guards what it does (docs/COMPOSITE.md).
         if seen < 0.5 * wanted {
