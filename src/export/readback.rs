@@ -10,9 +10,9 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
 
+use super::still::slots;
 use crate::face::blendshapes::BlendshapeNet;
 use crate::face::check::reindex;
-use crate::face::rig::index;
 use crate::fit::Presence;
 use crate::project::Project;
 pub use crate::project::readback::{ASKED, CueChange, ReadbackRecord, SEEN_SHARE, SpanCheck};
@@ -36,17 +36,6 @@ pub const CUES: [&str; 13] = [
     "eyeWide",
     "eyeBlink",
 ];
-
-/// The weight slots of a cue.
-fn slots(cue: &str) -> Vec<usize> {
-    match index(cue) {
-        Some(k) => vec![k],
-        None => ["Left", "Right"]
-            .iter()
-            .filter_map(|side| index(&format!("{cue}{side}")))
-            .collect(),
-    }
-}
 
 /// The mean of a cue over 52 ARKit-ordered values.
 fn cue_of(cue: &str, values: &[f32]) -> f32 {
