@@ -17,8 +17,9 @@ use moodshift::transform::timeline::{parse_duration, parse_time};
 
 use crate::{EncodeArgs, cancel_flag, frame_progress, progress_bar};
 
-/// `moodshift export PROJECT -o OUT`; with `check`, the read-back of the output against the
-/// source at the end (`moodshift check`).
+/// `moodshift export PROJECT -o OUT`; with `calibrate`, each segment's strength calibrated on
+/// this face first (cached in the project); with `check`, the read-back of the output against
+/// the source at the end (`moodshift check`).
 pub fn run_export(
     project: &Path,
     output: &Path,
@@ -26,6 +27,7 @@ pub fn run_export(
     models: &[std::path::PathBuf],
     encode: &EncodeArgs,
     check: bool,
+    calibrate: bool,
 ) -> anyhow::Result<()> {
     let set = ModelSet::with_user_models(models)?;
     let loaded = Project::load(project)?;
@@ -53,10 +55,33 @@ pub fn run_export(
             overwrite: encode.overwrite,
             cancel: Some(&cancel),
             progress: Some(&progress),
+            calibrate,
         },
     );
     bar.finish_and_clear();
     let report = result?;
+    if !report.calibrated.is_empty() {
+        let calibrated = Project::load(project)?;
+        println!(
+            "strength on this face (posed strength at intensity 1; {:.0} ms):",
+            report.calibrate_ms
+        );
+        for &n in &report.calibrated {
+            let segment = &calibrated.segments[n];
+            if let Some(s) = calibrated
+                .strength
+                .iter()
+                .find(|s| (s.start, s.end) == (segment.start, segment.end))
+            {
+                println!(
+                    "  segment {}: {}: {}",
+                    n + 1,
+                    segment.expression,
+                    s.describe()
+                );
+            }
+        }
+    }
     if report.transformed_now {
         println!("transformed the timeline (cached in {})", project.display());
     }
@@ -106,6 +131,7 @@ pub fn run_transform_video(
     appearance: AppearanceKind,
     encode: &EncodeArgs,
     check: bool,
+    calibrate: bool,
 ) -> anyhow::Result<()> {
     let project_path = output.with_extension("ron");
     if project_path.exists() && !encode.overwrite {
@@ -171,7 +197,15 @@ pub fn run_transform_video(
             project_path.display()
         );
     }
-    run_export(&project_path, output, appearance, &[], encode, check)?;
+    run_export(
+        &project_path,
+        output,
+        appearance,
+        &[],
+        encode,
+        check,
+        calibrate,
+    )?;
     println!("project: {}", project_path.display());
     Ok(())
 }
@@ -285,7 +319,15 @@ pub fn run_demo(output: &Path) -> anyhow::Result<()> {
         preset: moodshift::media::Preset::Medium,
         overwrite: true,
     };
-    run_export(&project, output, AppearanceKind::Warp, &[], &encode, true)?;
+    run_export(
+        &project,
+        output,
+        AppearanceKind::Warp,
+        &[],
+        &encode,
+        true,
+        true,
+    )?;
     crate::run_curves(
         &project,
         &output.with_extension("livelink.csv"),

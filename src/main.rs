@@ -165,6 +165,10 @@ enum Command {
         /// Skip the read-back of the output (`moodshift check`) at the end.
         #[arg(long)]
         no_check: bool,
+        /// Skip the strength calibration on this face (intensity 1 is then the mapping's own
+        /// change); drops the project's calibrations.
+        #[arg(long)]
+        no_calibrate: bool,
     },
     /// One shot: a new project for IN (beside the output), tracking, one segment and the export.
     Transform {
@@ -197,6 +201,10 @@ enum Command {
         /// Skip the read-back of the output (`moodshift check`) at the end.
         #[arg(long)]
         no_check: bool,
+        /// Skip the strength calibration on this face (intensity 1 is then the mapping's own
+        /// change); drops the project's calibrations.
+        #[arg(long)]
+        no_calibrate: bool,
     },
     /// Write one frame of a project as source | result | result with the target mesh drawn over.
     Preview {
@@ -540,7 +548,16 @@ fn run(command: Command) -> anyhow::Result<()> {
             models,
             encode,
             no_check,
-        } => run_export(&project, &output, appearance, &models, &encode, !no_check),
+            no_calibrate,
+        } => run_export(
+            &project,
+            &output,
+            appearance,
+            &models,
+            &encode,
+            !no_check,
+            !no_calibrate,
+        ),
         Command::Transform {
             input,
             to,
@@ -552,6 +569,7 @@ fn run(command: Command) -> anyhow::Result<()> {
             appearance,
             encode,
             no_check,
+            no_calibrate,
         } => run_transform_video(
             &input,
             to,
@@ -563,6 +581,7 @@ fn run(command: Command) -> anyhow::Result<()> {
             appearance,
             &encode,
             !no_check,
+            !no_calibrate,
         ),
         Command::Preview {
             project,

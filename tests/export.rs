@@ -72,6 +72,7 @@ fn options() -> ExportOptions<'static> {
         overwrite: false,
         cancel: None,
         progress: None,
+        calibrate: false,
     }
 }
 
@@ -580,4 +581,109 @@ fn an_edit_to_neutral_takes_away_a_held_expression() {
         );
         assert_eq!(span.seen(), Some(true), "{span:?}");
     }
+}
+
+/// Issue 19's strength calibration on the bundled carphone clip (a real talking face, 176×144):
+/// neutral → happy over the whole clip. The calibration composites and reads back a few frames,
+/// scales the mapping's change of each main cue so its read-back reaches the posed strength,
+/// keeps the result in the project (a second export reuses it) and applies it to the curves; the
+/// read-back of the whole exported video then shows the smile at posed strength, and intensity
+/// 0.5 shows 35–65 % of intensity 1's change.
+#[test]
+fn the_strength_calibration_reaches_posed_strength_and_half_intensity_gives_half() {
+    use moodshift::export::readback::{VideoReading, check};
+    use moodshift::export::strength::{GAIN, OFFSET};
+    use moodshift::face::blendshapes::BlendshapeNet;
+    let dir = tempfile::tempdir().unwrap();
+    let path = moodshift::samples::copy_carphone_project(dir.path()).unwrap();
+    let mut p = Project::load(&path).unwrap();
+    let frames = p.video.frames;
+    p.segments = vec![Segment::new(0, frames, "happy").from_source("neutral")];
+    p.save(&path).unwrap();
+    let calibrated = ExportOptions {
+        calibrate: true,
+        overwrite: true,
+        ..options()
+    };
+    let net = BlendshapeNet::load().unwrap();
+    let never = AtomicBool::new(false);
+    let input =
+        VideoReading::of(&moodshift::samples::carphone(), &net, &|_, _| {}, &never).unwrap();
+    let smile_seen = |out: &Path| {
+        let output = VideoReading::of(out, &net, &|_, _| {}, &never).unwrap();
+        let project = Project::load(&path).unwrap();
+        let span = &check(&input, &output, Some(&project))[0];
+        let c = span.cues.iter().find(|c| c.cue == "mouthSmile").unwrap();
+        (c.seen(), c.asked.unwrap())
+    };
+
+    let full = dir.path().join("full.mp4");
+    let report = export_project(&path, &full, ModelSet::bundled(), &calibrated).unwrap();
+    assert_eq!(report.calibrated, vec![0]);
+    let project = Project::load(&path).unwrap();
+    let strength = &project.strength[0];
+    eprintln!("{}", strength.describe());
+    assert!(strength.frames >= 12, "{strength:?}");
+    let smile = strength
+        .cues
+        .iter()
+        .find(|c| c.cue == "mouthSmile")
+        .unwrap();
+    for c in &strength.cues {
+        assert!((GAIN.0..=GAIN.1).contains(&c.gain), "{c:?}");
+        assert!(c.offset.abs() <= OFFSET, "{c:?}");
+        // Never weaker than the uncalibrated edit, and closer to the goal where it fell short.
+        let (before, after) = (
+            c.seen_before * c.goal.signum(),
+            c.seen_after * c.goal.signum(),
+        );
+        assert!(after >= before - 0.02, "{c:?}");
+        if before < 0.9 * c.goal.abs() && (c.gain > 1.0 || c.offset != 0.0) {
+            assert!(after > before + 0.02, "{c:?}");
+        }
+    }
+    // The upper lip the bundled model does not raise is added (a posed smile's AU 10).
+    let upper = strength
+        .cues
+        .iter()
+        .find(|c| c.cue == "mouthUpperUp")
+        .unwrap();
+    assert!(upper.offset > 0.1, "{upper:?}");
+    assert!(smile.seen_after >= 0.9 * smile.goal, "{smile:?}");
+    let (seen_full, asked_full) = smile_seen(&full);
+    eprintln!("intensity 1: smile asked {asked_full:+.2}, seen {seen_full:+.2}");
+    assert!(
+        seen_full >= 0.7 * smile.goal,
+        "{seen_full} of {}",
+        smile.goal
+    );
+
+    // Cached: the next export (intensity 0.5, same span) reuses the calibration.
+    let mut p = Project::load(&path).unwrap();
+    p.segments[0].intensity = 0.5;
+    p.save(&path).unwrap();
+    let half = dir.path().join("half.mp4");
+    let report = export_project(&path, &half, ModelSet::bundled(), &calibrated).unwrap();
+    assert!(report.calibrated.is_empty());
+    assert_eq!(Project::load(&path).unwrap().strength, project.strength);
+    let (seen_half, asked_half) = smile_seen(&half);
+    eprintln!("intensity 0.5: smile asked {asked_half:+.2}, seen {seen_half:+.2}");
+    let share = seen_half / seen_full;
+    assert!((0.35..=0.65).contains(&share), "{seen_half} of {seen_full}");
+    assert!((asked_half / asked_full - 0.5).abs() < 0.02);
+
+    // Off: the calibration is dropped and intensity 1 is the mapping's own change.
+    let mut p = Project::load(&path).unwrap();
+    p.segments[0].intensity = 1.0;
+    p.save(&path).unwrap();
+    let plain = dir.path().join("plain.mp4");
+    export_project(&path, &plain, ModelSet::bundled(), &options()).unwrap();
+    let p = Project::load(&path).unwrap();
+    assert!(p.strength.is_empty());
+    let (_, asked_plain) = smile_seen(&plain);
+    assert!(
+        (asked_plain - asked_full / smile.gain).abs() < 0.05,
+        "{asked_plain} vs {asked_full} / {}",
+        smile.gain
+    );
 }

@@ -631,9 +631,10 @@ fn aperture(points: &[[f32; 3]]) -> f32 {
 
 #[test]
 fn lid_apertures_follow_the_target_in_photos() {
-    use moodshift::export::still::{StillFace, slots};
+    use moodshift::export::still::StillFace;
     use moodshift::face::blendshapes::BlendshapeNet;
     use moodshift::face::rig::Rig;
+    use moodshift::face::rig::slots;
     use moodshift::track::{FaceTracker, TrackerSettings};
     let net = BlendshapeNet::load().unwrap();
     let rig = Rig::canonical(&Template::bundled());

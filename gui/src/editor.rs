@@ -1154,6 +1154,7 @@ impl Editor {
                 };
                 let mut s = segments[k].clone();
                 ui.heading(format!("Segment {}", k + 1));
+                strength_lines(ui, &doc.project, k);
                 readback_lines(ui, &doc.project, k);
                 let mut changed: Option<(&str, bool)> = None;
                 ui.horizontal(|ui| {
@@ -1521,5 +1522,40 @@ fn readback_lines(ui: &mut egui::Ui, project: &moodshift::project::Project, k: u
             );
         }
         None => {}
+    }
+}
+
+/// The inspector's lines on segment `k`'s strength calibration on this face (made by the
+/// export, `moodshift::export::strength`).
+fn strength_lines(ui: &mut egui::Ui, project: &moodshift::project::Project, k: usize) {
+    let Some(segment) = project.segments.get(k) else {
+        return;
+    };
+    let found = project.strength.iter().find(|s| {
+        (s.start, s.end) == (segment.start, segment.end) && s.expression == segment.expression
+    });
+    match found {
+        Some(s) if !s.cues.is_empty() => {
+            ui.label(format!(
+                "Strength on this face ({} frames read back):",
+                s.frames
+            ));
+            for line in s.describe().split(", ") {
+                ui.label(format!("  {line}"));
+            }
+        }
+        Some(_) => {
+            ui.label("Strength: nothing to calibrate for this change");
+        }
+        None if segment
+            .source
+            .as_deref()
+            .is_some_and(|x| x != "neutral" && x != "auto") =>
+        {
+            ui.label("Strength: the mapping's own (posed strengths are of changes from neutral)");
+        }
+        None => {
+            ui.label("Strength: calibrated at the next export");
+        }
     }
 }

@@ -102,6 +102,7 @@ impl Job {
                     overwrite,
                     cancel: Some(cancel),
                     progress: Some(&progress),
+                    calibrate: true,
                 },
             )?;
             Ok(format!(

@@ -39,6 +39,9 @@ pub struct ExportBenchRow {
     /// The editor's frame preview (seek + decode + transform + composite of one frame, in a
     /// scrambled order as when scrubbing): median and worst, ms.
     pub preview_ms: (f64, f64),
+    /// The strength calibration before the first export (composite and read-back of a few
+    /// frames per segment; cached in the project for the later ones), ms.
+    pub calibrate_ms: f64,
 }
 
 /// Sizes the export is measured at.
@@ -94,6 +97,7 @@ pub fn run_export(options: &BenchOptions) -> anyhow::Result<Vec<ExportBenchRow>>
         let preview_ms = preview_latency(&p, &project, frames)?;
         let mut best_export = 0.0f64;
         let mut best_ffmpeg = 0.0f64;
+        let mut calibrate_ms = 0.0f64;
         for _ in 0..options.repeat.max(1) {
             let out = dir.path().join(format!("ours_{w}x{h}.mp4"));
             let report = export_project(
@@ -110,8 +114,12 @@ pub fn run_export(options: &BenchOptions) -> anyhow::Result<Vec<ExportBenchRow>>
                     overwrite: true,
                     cancel: None,
                     progress: None,
+                    calibrate: true,
                 },
             )?;
+            if !report.calibrated.is_empty() {
+                calibrate_ms = report.calibrate_ms;
+            }
             let seconds = report.transcode.seconds + report.appearance_ms / 1e3;
             best_export = best_export.max(report.transcode.frames as f64 / seconds.max(1e-9));
             let theirs = dir.path().join(format!("ffmpeg_{w}x{h}.mp4"));
@@ -128,6 +136,7 @@ pub fn run_export(options: &BenchOptions) -> anyhow::Result<Vec<ExportBenchRow>>
             export_fps: best_export,
             ffmpeg_fps: best_ffmpeg,
             preview_ms,
+            calibrate_ms,
         });
     }
     Ok(rows)
@@ -162,7 +171,7 @@ pub fn print_export(rows: &[ExportBenchRow]) {
         "export with a neutral → happy segment over the whole clip (tracked beforehand), beside a plain ffmpeg transcode of the same file"
     );
     println!(
-        "{:<10} {:>6} {:>12} {:>15} {:>15} {:>11} {:>11} {:>7} {:>19}",
+        "{:<10} {:>6} {:>12} {:>15} {:>15} {:>11} {:>11} {:>7} {:>19} {:>13}",
         "clip",
         "frames",
         "track ms/fr",
@@ -171,11 +180,12 @@ pub fn print_export(rows: &[ExportBenchRow]) {
         "export fps",
         "ffmpeg fps",
         "ratio",
-        "preview ms med/max"
+        "preview ms med/max",
+        "calibrate ms"
     );
     for r in rows {
         println!(
-            "{:<10} {:>6} {:>12.2} {:>15.3} {:>15.2} {:>11.1} {:>11.1} {:>6.2}× {:>10.1} / {:>6.1}",
+            "{:<10} {:>6} {:>12.2} {:>15.3} {:>15.2} {:>11.1} {:>11.1} {:>6.2}× {:>10.1} / {:>6.1} {:>13.0}",
             r.clip,
             r.frames,
             r.track_ms,
@@ -185,10 +195,11 @@ pub fn print_export(rows: &[ExportBenchRow]) {
             r.ffmpeg_fps,
             r.export_fps / r.ffmpeg_fps.max(1e-9),
             r.preview_ms.0,
-            r.preview_ms.1
+            r.preview_ms.1,
+            r.calibrate_ms
         );
     }
     println!(
-        "(track = landmarks + clip fit; transform = mapping + Eq. 6; composite = re-render + mouth warp + pyramid blend, one thread; export = appearance estimate + decode + composite + encode + audio copy, both cores; preview = the editor's one-frame seek + decode + transform + composite, scrambled order)"
+        "(track = landmarks + clip fit; transform = mapping + Eq. 6; composite = re-render + mouth warp + pyramid blend, one thread; export = appearance estimate + decode + composite + encode + audio copy, both cores; preview = the editor's one-frame seek + decode + transform + composite, scrambled order; calibrate = the strength calibration before the first export, cached after)"
     );
 }

@@ -428,7 +428,12 @@ fn bench_fit(track: &crate::track::VideoTrack) -> anyhow::Result<(f64, f64, f64,
         &crate::project::TransformSettings::default(),
     );
     let start = Instant::now();
-    let out = transformer.segment(&segment, &route, &all)?;
+    let out = transformer.segment(
+        &segment,
+        &route,
+        &all,
+        &crate::project::strength::SlotStrength::none(),
+    )?;
     let transform_ms = start.elapsed().as_secs_f64() * 1e3 / out.len().max(1) as f64;
     Ok((frame_ms, clip_ms, render_ms, map_us, transform_ms))
 }

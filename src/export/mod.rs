@@ -5,4 +5,5 @@ pub mod curves;
 pub mod preview;
 pub mod readback;
 pub mod still;
+pub mod strength;
 pub mod video;

@@ -15,8 +15,9 @@ use crate::export::video::{AppearanceKind, compositor_for};
 use crate::fit::{FrameFit, Presence};
 use crate::mapping::{Expression, ModelSet};
 use crate::media::FrameReader;
+use crate::project::strength::tracked_fingerprint;
 use crate::project::{Project, Segment};
-use crate::transform::{Transformer, present_weights, segment_source};
+use crate::transform::{Transformer, present_weights, segment_source, segment_strength};
 
 /// Memory for recently decoded frames (about 45 frames of 1280×720).
 pub const CACHE_BYTES: usize = 128 << 20;
@@ -48,6 +49,8 @@ pub struct Preview {
     transformer: Transformer,
     frames: Vec<FrameFit>,
     present: Vec<Vec<f32>>,
+    /// The performance's fingerprint, for the segments' strength calibrations.
+    tracked: String,
     /// Detected source expressions of `auto` segments, by (start, end).
     detected: HashMap<(usize, usize), Option<Expression>>,
     /// Recently decoded frames, newest last (scrubbing back and forth decodes each once).
@@ -80,6 +83,7 @@ impl Preview {
             transformer: Transformer::new(&perf.identity, &project.transform),
             frames: perf.frames.clone(),
             present: present_weights(project),
+            tracked: tracked_fingerprint(perf),
             detected: HashMap::new(),
             cache: VecDeque::new(),
             cache_frames: (CACHE_BYTES
@@ -151,9 +155,13 @@ impl Preview {
             .route(source, target)
             .map_err(anyhow::Error::msg)
             .with_context(|| format!("segment {}", number + 1))?;
-        let solved = self
-            .transformer
-            .segment_part(segment, &route, &self.present, n..n + 1)?;
+        let solved = self.transformer.segment_part(
+            segment,
+            &route,
+            &self.present,
+            n..n + 1,
+            &segment_strength(project, segment, source, &self.tracked),
+        )?;
         Ok(Some(
             solved
                 .into_iter()

@@ -10,13 +10,15 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
 
-use super::still::slots;
 use crate::face::blendshapes::BlendshapeNet;
 use crate::face::check::reindex;
+use crate::face::rig::slots;
 use crate::fit::Presence;
 use crate::project::Project;
 pub use crate::project::readback::{ASKED, CueChange, ReadbackRecord, SEEN_SHARE, SpanCheck};
+use crate::project::strength::tracked_fingerprint;
 use crate::track::{TrackerSettings, track_video};
+use crate::transform::timeline::envelope;
 
 /// The cues, each the mean of its shapes (ARKit names; a name without a side stands for its
 /// left and right shapes); the shapes the network never reports (cheekSquint, cheekPuff,
@@ -38,7 +40,7 @@ pub const CUES: [&str; 13] = [
 ];
 
 /// The mean of a cue over 52 ARKit-ordered values.
-fn cue_of(cue: &str, values: &[f32]) -> f32 {
+pub fn cue_of(cue: &str, values: &[f32]) -> f32 {
     let s = slots(cue);
     s.iter()
         .map(|&k| values.get(k).copied().unwrap_or(0.0))
@@ -110,6 +112,7 @@ fn span(
                 input: mean(&|b| cue_of(cue, &b.0)),
                 output: mean(&|b| cue_of(cue, &b.1)),
                 asked,
+                posed: false,
             }
         })
         .collect();
@@ -140,6 +143,7 @@ pub fn check(
         )];
     };
     let perf = project.performance.as_ref();
+    let tracked = perf.map(tracked_fingerprint);
     let curves = project.transformed.as_ref();
     let asked = |n: usize| {
         let f = perf?.frames.get(n)?;
@@ -153,7 +157,27 @@ pub fn check(
         .enumerate()
         .map(|(i, s)| {
             let label = format!("segment {}: {}", i + 1, s.expression);
-            span(label, (s.start, s.end.min(frames)), input, output, &asked)
+            let mut checked = span(label, (s.start, s.end.min(frames)), input, output, &asked);
+            // A calibrated cue was asked to read as posed: its goal over the segment's envelope.
+            let calibrated = project.strength.iter().find(|c| {
+                (c.start, c.end) == (s.start, s.end)
+                    && c.expression == s.expression
+                    && Some(&c.tracked) == tracked.as_ref()
+            });
+            if let Some(calibrated) = calibrated {
+                let edited: Vec<f64> = (s.start..s.end.min(frames))
+                    .filter(|&n| asked(n).is_some())
+                    .map(|n| envelope(s, n))
+                    .collect();
+                let share = edited.iter().sum::<f64>() / edited.len().max(1) as f64;
+                for cue in &mut checked.cues {
+                    if let Some(c) = calibrated.cues.iter().find(|c| c.cue == cue.cue) {
+                        cue.asked = Some(c.goal * share as f32);
+                        cue.posed = true;
+                    }
+                }
+            }
+            checked
         })
         .collect()
 }
@@ -180,9 +204,10 @@ pub fn report(checks: &[SpanCheck]) -> String {
                 Some(false) => "  NOT SEEN",
                 None => "",
             };
+            let posed = if cue.posed { " (posed)" } else { "" };
             let asked = cue
                 .asked
-                .map_or(String::new(), |a| format!("asked {a:+.2}, "));
+                .map_or(String::new(), |a| format!("asked {a:+.2}{posed}, "));
             out += &format!(
                 "  {:<14} {asked}seen {:+.2} ({:.2} → {:.2}){verdict}\n",
                 cue.cue,

@@ -13,7 +13,7 @@ use crate::composite::{FaceAppearance, FaceCompositor};
 use crate::face::Template;
 use crate::face::blendshapes::BlendshapeNet;
 use crate::face::check;
-use crate::face::rig::{self, ARKIT, Rig};
+use crate::face::rig::{self, ARKIT, Rig, slots};
 use crate::face::transfer::transfer;
 use crate::fit::{Camera, FitSettings, Pose, fit_clip_with_rig};
 use crate::render::{Lighting, render_face};
@@ -35,17 +35,6 @@ pub const ROUND_TRIP_SHAPES: [&str; 12] = [
     "eyeWide",
     "eyeBlink",
 ];
-
-/// The ARKit slots a round-trip shape drives (`mouthSmile` → both sides).
-pub fn slots(shape: &str) -> Vec<usize> {
-    match rig::index(shape) {
-        Some(k) => vec![k],
-        None => ["Left", "Right"]
-            .iter()
-            .filter_map(|side| rig::index(&format!("{shape}{side}")))
-            .collect(),
-    }
-}
 
 /// Tracks the single face of `image` and reads it with the blendshape network: the 52 scores in
 /// ARKit order, or none when no face is found.

@@ -55,11 +55,19 @@ impl ExpressionEdit {
             .performance
             .as_ref()
             .context("the project has no tracking yet; run `moodshift track` first")?;
+        Self::with_compositor(project, compositor_for(perf, renderer, kind)?)
+    }
+
+    /// [`ExpressionEdit::new`] with the project's compositor made already ([`compositor_for`]).
+    pub fn with_compositor(project: &Project, compositor: FaceCompositor) -> anyhow::Result<Self> {
+        let perf = project
+            .performance
+            .as_ref()
+            .context("the project has no tracking yet; run `moodshift track` first")?;
         let curves = project
             .transformed
             .as_ref()
             .context("the project's transformation has not been computed")?;
-        let compositor = compositor_for(perf, renderer, kind)?;
         let frames = perf
             .frames
             .iter()
@@ -168,6 +176,9 @@ pub struct ExportOptions<'a> {
     pub appearance: AppearanceKind,
     /// Replace an existing output.
     pub overwrite: bool,
+    /// Calibrate each segment's strength on this face before the export (`export::strength`;
+    /// cached in the project); off drops the project's calibrations.
+    pub calibrate: bool,
     /// Stops the export (the partial file is removed).
     pub cancel: Option<&'a AtomicBool>,
     /// Called after each frame is written.
@@ -184,6 +195,10 @@ pub struct ExportReport {
     pub transformed_now: bool,
     /// Estimating the clip's lighting and albedo, ms.
     pub appearance_ms: f64,
+    /// Segments (from 0) whose strength was calibrated now.
+    pub calibrated: Vec<usize>,
+    /// Calibrating them, ms.
+    pub calibrate_ms: f64,
 }
 
 /// Exports a tracked project with its timeline applied to `output`: the transformation is
@@ -197,12 +212,33 @@ pub fn export_project(
 ) -> anyhow::Result<ExportReport> {
     let mut project = Project::load(project_path)?;
     let video = project.verify_source(project_path)?;
-    let transformed_now = crate::transform::ensure_transformed(&mut project, models)?;
-    if transformed_now {
+    let dropped = !options.calibrate && !project.strength.is_empty();
+    if dropped {
+        project.strength.clear();
+    }
+    let mut transformed_now = crate::transform::ensure_transformed(&mut project, models)?;
+    let mut renderer = ProjectRenderer::open(project_path, &AppearanceSettings::default())?;
+    let perf = project
+        .performance
+        .as_ref()
+        .context("the project has no tracking yet; run `moodshift track` first")?;
+    let compositor = compositor_for(perf, &mut renderer, options.appearance)?;
+    let started = std::time::Instant::now();
+    let calibrated = if options.calibrate {
+        super::strength::calibrate(&mut project, models, &compositor, &mut |n| {
+            renderer.decode(n)
+        })?
+    } else {
+        Vec::new()
+    };
+    let calibrate_ms = started.elapsed().as_secs_f64() * 1e3;
+    if !calibrated.is_empty() {
+        transformed_now |= crate::transform::ensure_transformed(&mut project, models)?;
+    }
+    if transformed_now || dropped {
         project.save(project_path)?;
     }
-    let mut renderer = ProjectRenderer::open(project_path, &AppearanceSettings::default())?;
-    let edit = ExpressionEdit::new(&project, &mut renderer, options.appearance)?;
+    let edit = ExpressionEdit::with_compositor(&project, compositor)?;
     let transcode = transcode(
         &video,
         output,
@@ -219,5 +255,7 @@ pub fn export_project(
         edited: edit.edited_frames(),
         transformed_now,
         appearance_ms: renderer.estimate_ms,
+        calibrated,
+        calibrate_ms,
     })
 }

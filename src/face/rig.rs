@@ -57,6 +57,18 @@ pub fn index(name: &str) -> Option<usize> {
     ARKIT.iter().position(|n| *n == name)
 }
 
+/// The ARKit slots a shape name drives: its own, or for a name without a side (`mouthSmile`)
+/// both sides' (a cue of the read-back).
+pub fn slots(shape: &str) -> Vec<usize> {
+    match index(shape) {
+        Some(k) => vec![k],
+        None => ["Left", "Right"]
+            .iter()
+            .filter_map(|side| index(&format!("{shape}{side}")))
+            .collect(),
+    }
+}
+
 /// The rig: neutral B0 (478 points: 468 mesh vertices and 10 iris points) and 52 deltas.
 #[derive(Clone, Debug)]
 pub struct Rig {

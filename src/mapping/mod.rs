@@ -9,6 +9,7 @@ pub mod expression;
 pub mod mlp;
 pub mod model;
 pub mod models;
+pub mod posed;
 pub mod prototypes;
 pub mod training;
 

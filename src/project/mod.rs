@@ -6,6 +6,7 @@
 pub mod fingerprint;
 pub mod landmarks;
 pub mod readback;
+pub mod strength;
 pub mod track;
 
 use std::path::{Path, PathBuf};
@@ -336,6 +337,9 @@ pub struct Project {
     /// The read-back of the last checked export (`moodshift export` / `transform`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub readback: Option<readback::ReadbackRecord>,
+    /// The strength calibration of the segments on this face (`export::strength`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub strength: Vec<strength::SegmentStrength>,
 }
 
 #[derive(Deserialize)]
@@ -384,6 +388,7 @@ impl Project {
             transform: TransformSettings::default(),
             transformed: None,
             readback: None,
+            strength: Vec::new(),
         })
     }
 

@@ -21,8 +21,12 @@ pub struct CueChange {
     pub input: f32,
     /// The output's mean reading.
     pub output: f32,
-    /// Transformed minus tracked weights, mean over the span's edited frames.
+    /// Transformed minus tracked weights, mean over the span's edited frames; for a cue whose
+    /// strength was calibrated, its posed change over the segment's envelope.
     pub asked: Option<f32>,
+    /// Whether `asked` is the posed change of a calibrated cue.
+    #[serde(default)]
+    pub posed: bool,
 }
 
 impl CueChange {

@@ -18,6 +18,7 @@ use crate::face::topology::{
 };
 use crate::fit::Presence;
 use crate::mapping::{Expression, ModelSet, Route};
+use crate::project::strength::{SegmentStrength, SlotStrength, tracked_fingerprint};
 use crate::project::{
     LipTerm, Project, Segment, TransformSettings, TransformedCurves, check_segments,
 };
@@ -74,6 +75,7 @@ pub fn fingerprint(project: &Project, models: &ModelSet) -> String {
     let mut h = Sha256::new();
     h.update(ron::ser::to_string(&project.segments).unwrap_or_default());
     h.update(ron::ser::to_string(&project.transform).unwrap_or_default());
+    h.update(ron::ser::to_string(&project.strength).unwrap_or_default());
     for m in models.models() {
         h.update(m.to_bytes());
     }
@@ -183,6 +185,7 @@ pub fn transform_with(
     }
     let transformer = Transformer::new(&perf.identity, settings);
     let present = present_weights(project);
+    let tracked = tracked_fingerprint(perf);
     for (number, segment) in project.segments.iter().enumerate() {
         let target: Expression =
             segment
@@ -203,7 +206,8 @@ pub fn transform_with(
                 segment: number + 1,
                 message,
             })?;
-        for (i, v) in transformer.segment(segment, &route, &present)? {
+        let strength = segment_strength(project, segment, source, &tracked);
+        for (i, v) in transformer.segment(segment, &route, &present, &strength)? {
             frames[i] = v;
         }
     }
@@ -212,6 +216,28 @@ pub fn transform_with(
         sources,
         frames,
     })
+}
+
+/// The strength calibration of `segment` (from `source`) on this face when the project has a
+/// current one (`tracked`: the performance's [`tracked_fingerprint`]), else none.
+pub fn segment_strength(
+    project: &Project,
+    segment: &Segment,
+    source: Expression,
+    tracked: &str,
+) -> SlotStrength {
+    project
+        .strength
+        .iter()
+        .find(|s| {
+            s.matches(
+                (segment.start, segment.end),
+                &segment.expression,
+                source.name(),
+                tracked,
+            )
+        })
+        .map_or_else(SlotStrength::none, SegmentStrength::slots)
 }
 
 /// Half-width (frames) of the window over which the articulation lip term averages the
@@ -326,14 +352,22 @@ impl Transformer {
     }
 
     /// The output weights of every frame of `segment` with a face (`weights[i]` empty where
-    /// frame i has none), mapped along `route`.
+    /// frame i has none), mapped along `route`, the mapping's change calibrated by `strength`
+    /// (the segment's strength on this face, [`segment_strength`]).
     pub fn segment(
         &self,
         segment: &Segment,
         route: &Route<'_>,
         weights: &[Vec<f32>],
+        strength: &SlotStrength,
     ) -> Result<Vec<(usize, Vec<f32>)>, TransformError> {
-        self.segment_part(segment, route, weights, segment.start..segment.end)
+        self.segment_part(
+            segment,
+            route,
+            weights,
+            segment.start..segment.end,
+            strength,
+        )
     }
 
     /// [`Transformer::segment`] for the frames of `part` only (an interactive preview solves
@@ -345,6 +379,7 @@ impl Transformer {
         route: &Route<'_>,
         weights: &[Vec<f32>],
         part: std::ops::Range<usize>,
+        strength: &SlotStrength,
     ) -> Result<Vec<(usize, Vec<f32>)>, TransformError> {
         let k = self.window;
         let reach = match self.lip {
@@ -367,6 +402,7 @@ impl Transformer {
             .map(|&i| {
                 let g = route.map(&weights[i]);
                 let w = route.target_score(&g);
+                let g = strength.apply(&weights[i], &g);
                 let change: Vec<f64> = g
                     .iter()
                     .zip(&weights[i])

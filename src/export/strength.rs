@@ -1,0 +1,431 @@
+//! Per-person strength calibration, by analysis through synthesis: before an export, a few
+//! frames of each segment are composited with the transformed weights and read back by the
+//! project's tracker and MediaPipe's blendshape network, and the mapping's change of each main
+//! cue is raised (within [`GAIN`]) until the read-back change reaches the posed strength of the
+//! target ([`posed_change`]): intensity 1 then means at least a posed expression on this face,
+//! whatever the face's proportions, the rig's reach and the compositing lose on it, and
+//! intensity 0.5 half of it. A cue whose read-back does not answer a raised gain keeps the gain
+//! before (a change the face reader cannot see is not pushed further). The result is kept in the project ([`SegmentStrength`]) and applied by the
+//! transformation, so preview and export agree.
+
+use std::sync::Mutex;
+
+use anyhow::Context;
+use image::RgbImage;
+use rayon::prelude::*;
+
+use super::readback::cue_of;
+use crate::composite::FaceCompositor;
+use crate::face::blendshapes::BlendshapeNet;
+use crate::face::check::reindex;
+use crate::fit::Presence;
+use crate::mapping::posed::posed_change;
+use crate::mapping::{Expression, ModelSet};
+use crate::project::Project;
+use crate::project::strength::{CueStrength, SegmentStrength, SlotStrength, tracked_fingerprint};
+use crate::track::{FaceTracker, TrackerSettings};
+use crate::transform::{Transformer, present_weights, segment_source};
+
+/// Frames of a segment composited and read back (evenly spread over its tracked frames).
+pub const SAMPLES: usize = 16;
+
+/// The least and the largest factor on a cue's change: the calibration strengthens an edit that
+/// reads weaker than posed and never weakens one (the 16 frames' read-back runs up to a fifth
+/// above the whole clip's, and an edit already at posed strength reads as meant).
+pub const GAIN: (f32, f32) = (1.0, 3.0);
+
+/// Rounds of updating the gains (each followed by a read-back).
+pub const ROUNDS: usize = 3;
+
+/// A round changes a gain by at most this factor.
+const STEP: f32 = 2.0;
+
+/// A cue within this share of its goal is calibrated.
+const CLOSE: f32 = 0.1;
+
+/// The largest constant change added to a cue the mapping does not move (weight units).
+pub const OFFSET: f32 = 0.3;
+
+/// A raised gain must move the read-back at least this much toward the goal to be kept.
+const ANSWER: f32 = 0.02;
+
+/// The mapping must move a cue at least this much (mean, weight units) toward its goal for
+/// the cue to be scaled: a change the model does not make cannot be strengthened.
+const MOVED: f32 = 0.02;
+
+/// One frame to calibrate on: its number, its image and the network's reading of it.
+struct Sample {
+    index: usize,
+    image: RgbImage,
+    reading: [f32; 52],
+}
+
+/// The trackers free for the parallel read-backs (one is made when none is free) and the
+/// network.
+struct Readers {
+    free: Mutex<Vec<FaceTracker>>,
+    net: BlendshapeNet,
+}
+
+impl Readers {
+    fn new() -> anyhow::Result<Self> {
+        Ok(Readers {
+            free: Mutex::new(Vec::new()),
+            net: BlendshapeNet::load().map_err(anyhow::Error::msg)?,
+        })
+    }
+
+    /// Reads a face image with the network: the 52 scores in ARKit order, none without a face.
+    fn read(&self, image: &RgbImage) -> anyhow::Result<Option<[f32; 52]>> {
+        let free = self.free.lock().ok().and_then(|mut f| f.pop());
+        let mut tracker = match free {
+            Some(t) => t,
+            None => FaceTracker::new(TrackerSettings::default())?,
+        };
+        let reading = read(&mut tracker, &self.net, image);
+        if let Ok(mut f) = self.free.lock() {
+            f.push(tracker);
+        }
+        reading
+    }
+}
+
+/// Reads a face image with the network: the 52 scores in ARKit order, none without a face.
+fn read(
+    tracker: &mut FaceTracker,
+    net: &BlendshapeNet,
+    image: &RgbImage,
+) -> anyhow::Result<Option<[f32; 52]>> {
+    // Detected, then tracked again from its own landmarks' ROI, as a video's frame is (from the
+    // frame before's): the reading is the one the read-back of the whole video gives.
+    tracker.reset();
+    let Some(found) = tracker.track(image)? else {
+        return Ok(None);
+    };
+    tracker.resume(&found.points, true);
+    let Some(face) = tracker.track(image)? else {
+        return Ok(None);
+    };
+    if face.points.len() < 478 {
+        return Ok(None);
+    }
+    let raw = net
+        .scores_for_landmarks(&face.points)
+        .map_err(anyhow::Error::msg)?;
+    Ok(Some(reindex(&raw)))
+}
+
+/// Calibrates every segment of `project` that has no current calibration and whose change
+/// has a posed reference (from neutral to an expression with one), adding the results to
+/// `project.strength`; `decode` gives a frame's image. Returns the segments calibrated now
+/// (numbers from 0). The caller recomputes the transformation and saves the project.
+pub fn calibrate(
+    project: &mut Project,
+    models: &ModelSet,
+    compositor: &FaceCompositor,
+    decode: &mut dyn FnMut(usize) -> anyhow::Result<RgbImage>,
+) -> anyhow::Result<Vec<usize>> {
+    let Some(perf) = project.performance.as_ref() else {
+        return Ok(Vec::new());
+    };
+    let tracked = tracked_fingerprint(perf);
+    let readers = Readers::new()?;
+    let transformer = Transformer::new(&perf.identity, &project.transform);
+    let present = present_weights(project);
+    let mut done = Vec::new();
+    let mut found = Vec::new();
+    for (number, segment) in project.segments.iter().enumerate() {
+        let Ok(target) = segment.expression.parse::<Expression>() else {
+            continue;
+        };
+        let goals = posed_change(target);
+        let Some(source) = segment_source(project, models, number)? else {
+            continue;
+        };
+        let span = (segment.start, segment.end);
+        if goals.is_empty()
+            || source != Expression::Neutral
+            || project
+                .strength
+                .iter()
+                .any(|s| s.matches(span, &segment.expression, source.name(), &tracked))
+        {
+            continue;
+        }
+        let route = models
+            .route(source, target)
+            .map_err(anyhow::Error::msg)
+            .with_context(|| format!("segment {}", number + 1))?;
+        // The calibration is of intensity 1, without eases.
+        let mut full = segment.clone();
+        full.intensity = 1.0;
+        full.ease_in = 0;
+        full.ease_out = 0;
+        let frames: Vec<usize> = (segment.start..segment.end.min(perf.frames.len()))
+            .filter(|&i| {
+                perf.frames[i].presence == Presence::Tracked && perf.frames[i].pose.is_some()
+            })
+            .collect();
+        let count = SAMPLES.min(frames.len());
+        let images = (0..count)
+            .map(|k| {
+                let index = frames[(k * frames.len() + frames.len() / 2) / count];
+                let image = decode(index).with_context(|| format!("decoding frame {index}"))?;
+                Ok((index, image))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let samples: Vec<Sample> = images
+            .into_par_iter()
+            .map(|(index, image)| {
+                Ok(readers.read(&image)?.map(|reading| Sample {
+                    index,
+                    image,
+                    reading,
+                }))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?
+            .into_iter()
+            .flatten()
+            .collect();
+        if samples.is_empty() {
+            continue;
+        }
+        let mut cues: Vec<CueStrength> = goals
+            .iter()
+            .map(|&(cue, goal)| CueStrength {
+                cue: cue.to_string(),
+                gain: 1.0,
+                offset: 0.0,
+                goal,
+                seen_before: 0.0,
+                seen_after: 0.0,
+            })
+            .collect();
+        let mut levers: Vec<Lever> = Vec::new();
+        for round in 0..=ROUNDS {
+            let strength = slot_strength(&cues);
+            let (asked, seen) = read_round(
+                &samples,
+                &|s: &Sample| {
+                    let f = &perf.frames[s.index];
+                    let solved = transformer.segment_part(
+                        &full,
+                        &route,
+                        &present,
+                        s.index..s.index + 1,
+                        &strength,
+                    )?;
+                    let (Some((_, out)), Some(pose)) = (solved.into_iter().next(), f.pose.as_ref())
+                    else {
+                        return Ok(None);
+                    };
+                    let mut image = s.image.clone();
+                    compositor.compose(&mut image, pose, &f.weights, &out, f.irises_px.as_ref());
+                    Ok(readers.read(&image)?.map(|r| (f.weights.clone(), out, r)))
+                },
+                &cues,
+            )?;
+            if round == 0 {
+                for (cue, &seen) in cues.iter_mut().zip(&seen) {
+                    (cue.seen_before, cue.seen_after) = (seen, seen);
+                }
+                // The mapping's own change is raised where it moves the cue toward the goal (far
+                // enough for the largest gain to reach it); to a cue it leaves (nearly) alone a
+                // constant change is added (a posed smile's raised upper lip); a cue it moves the
+                // other way is its own and stays.
+                let mut moves = asked.iter();
+                levers = Vec::new();
+                cues.retain(|cue| {
+                    let toward = moves.next().unwrap_or(&0.0) * cue.goal.signum();
+                    let lever = if toward >= MOVED.max(cue.goal.abs() / GAIN.1) {
+                        Some(Lever::new(false, 1.0, cue.seen_before))
+                    } else if toward > -MOVED {
+                        Some(Lever::new(true, 0.0, cue.seen_before))
+                    } else {
+                        None
+                    };
+                    levers.extend(lever);
+                    lever.is_some()
+                });
+            } else {
+                let mut seen = seen.iter();
+                for (cue, lever) in cues.iter_mut().zip(&mut levers) {
+                    cue.seen_after = *seen.next().unwrap_or(&0.0);
+                    lever.answer(cue);
+                }
+            }
+            if round == ROUNDS || cues.iter().zip(&levers).all(|(c, l)| l.done(c)) {
+                break;
+            }
+            for (cue, lever) in cues.iter_mut().zip(&mut levers) {
+                lever.step(cue);
+            }
+        }
+        found.push(SegmentStrength {
+            start: segment.start,
+            end: segment.end,
+            expression: segment.expression.clone(),
+            source: source.name().to_string(),
+            tracked: tracked.clone(),
+            frames: samples.len(),
+            cues,
+        });
+        done.push(number);
+    }
+    for s in found {
+        project
+            .strength
+            .retain(|old| (old.start, old.end) != (s.start, s.end));
+        project.strength.push(s);
+    }
+    Ok(done)
+}
+
+/// How the calibration moves one cue: its gain on the mapping's change, or a constant change
+/// added to it, by secant steps on the read-back (the first step assumes the read-back
+/// proportional to the gain, or moving one for one with the offset, since the rig is calibrated
+/// against the same network).
+#[derive(Clone, Copy, Debug)]
+struct Lever {
+    offset: bool,
+    /// The lever's value and the read-back there, before the last step.
+    before: (f32, f32),
+    /// The lever's value now.
+    at: f32,
+    /// No further step: the read-back did not answer the last one.
+    settled: bool,
+}
+
+impl Lever {
+    fn new(offset: bool, at: f32, seen: f32) -> Self {
+        Lever {
+            offset,
+            before: (at, seen),
+            at,
+            settled: false,
+        }
+    }
+
+    /// The lever's bounds, in the goal's direction for an offset.
+    fn bounds(&self, goal: f32) -> (f32, f32) {
+        match (self.offset, goal >= 0.0) {
+            (false, _) => GAIN,
+            (true, true) => (0.0, OFFSET),
+            (true, false) => (-OFFSET, 0.0),
+        }
+    }
+
+    /// Whether the cue needs no further step: within [`CLOSE`] of its goal, settled, or at the
+    /// bound it would move past.
+    fn done(&self, cue: &CueStrength) -> bool {
+        let short = (cue.goal - cue.seen_after) * cue.goal.signum();
+        let (lo, hi) = self.bounds(cue.goal);
+        let way = self.direction(cue.goal) * short.signum();
+        self.settled
+            || short.abs() <= CLOSE * cue.goal.abs()
+            || (way > 0.0 && self.at >= hi)
+            || (way < 0.0 && self.at <= lo)
+    }
+
+    /// After a read-back: a step that did not move the read-back at least [`ANSWER`] toward the
+    /// goal is taken back, and the lever settles.
+    fn answer(&mut self, cue: &mut CueStrength) {
+        let (at, seen) = self.before;
+        if self.at == at {
+            return;
+        }
+        let strengthened = (self.at - at) * self.direction(cue.goal) > 0.0;
+        if strengthened && (cue.seen_after - seen) * cue.goal.signum() < ANSWER {
+            self.at = at;
+            cue.seen_after = seen;
+            self.settled = true;
+            self.apply(cue);
+        }
+    }
+
+    /// +1 where a larger value strengthens the cue toward its goal, −1 where a smaller one does.
+    fn direction(&self, goal: f32) -> f32 {
+        if self.offset { goal.signum() } else { 1.0 }
+    }
+
+    /// One step toward the goal.
+    fn step(&mut self, cue: &mut CueStrength) {
+        if self.done(cue) {
+            return;
+        }
+        let (at, seen) = self.before;
+        // The read-back's change per unit of the lever: measured by the last step, else assumed.
+        let slope = if self.at != at && (cue.seen_after - seen).abs() > 1e-4 {
+            (cue.seen_after - seen) / (self.at - at)
+        } else if self.offset {
+            1.0
+        } else {
+            cue.seen_after / self.at.max(1e-3)
+        };
+        let wanted = if slope.abs() > 1e-4 {
+            self.at + (cue.goal - cue.seen_after) / slope
+        } else {
+            self.at + self.direction(cue.goal) * if self.offset { OFFSET } else { self.at }
+        };
+        let reach = if self.offset {
+            (-OFFSET, OFFSET)
+        } else {
+            (self.at / STEP, self.at * STEP)
+        };
+        let (lo, hi) = self.bounds(cue.goal);
+        self.before = (self.at, cue.seen_after);
+        self.at = wanted.clamp(reach.0, reach.1).clamp(lo, hi);
+        self.apply(cue);
+    }
+
+    fn apply(&self, cue: &mut CueStrength) {
+        if self.offset {
+            cue.offset = self.at;
+        } else {
+            cue.gain = self.at;
+        }
+    }
+}
+
+/// Per ARKit slot, the gains and offsets of `cues` (1 and 0 elsewhere).
+fn slot_strength(cues: &[CueStrength]) -> SlotStrength {
+    SegmentStrength {
+        start: 0,
+        end: 0,
+        expression: String::new(),
+        source: String::new(),
+        tracked: String::new(),
+        frames: 0,
+        cues: cues.to_vec(),
+    }
+    .slots()
+}
+
+/// One read-back of the samples: `edit` gives a sample's (tracked weights, target weights,
+/// reading of the composited frame), none where it has no face; returns per cue the mean
+/// change asked for and the mean change seen.
+#[allow(clippy::type_complexity)]
+fn read_round(
+    samples: &[Sample],
+    edit: &(dyn Fn(&Sample) -> anyhow::Result<Option<(Vec<f32>, Vec<f32>, [f32; 52])>> + Sync),
+    cues: &[CueStrength],
+) -> anyhow::Result<(Vec<f32>, Vec<f32>)> {
+    let edits: Vec<_> = samples
+        .par_iter()
+        .map(|s| Ok(edit(s)?.map(|e| (s, e))))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let (mut asked, mut seen) = (vec![0.0f32; cues.len()], vec![0.0f32; cues.len()]);
+    let mut read = 0usize;
+    for (s, (source, target, reading)) in edits.into_iter().flatten() {
+        read += 1;
+        for (c, cue) in cues.iter().enumerate() {
+            asked[c] += cue_of(&cue.cue, &target) - cue_of(&cue.cue, &source);
+            seen[c] += cue_of(&cue.cue, &reading) - cue_of(&cue.cue, &s.reading);
+        }
+    }
+    let n = read.max(1) as f32;
+    Ok((
+        asked.iter().map(|a| a / n).collect(),
+        seen.iter().map(|a| a / n).collect(),
+    ))
+}
