@@ -128,6 +128,23 @@ fn transcode_and_demo_write_their_outputs() {
     ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("--overwrite"));
+    // An unedited re-encode reads as no change: no cue moves by 0.03 over the whole clip.
+    let o = moodshift(&[
+        "check",
+        out.to_str().unwrap(),
+        "--against",
+        carphone.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let checks: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(checks[0]["label"], "whole clip");
+    assert_eq!(checks[0]["frames_read"], 120);
+    for cue in checks[0]["cues"].as_array().unwrap() {
+        let seen = cue["output"].as_f64().unwrap() - cue["input"].as_f64().unwrap();
+        assert!(seen.abs() < 0.03, "{cue}");
+        assert!(cue["asked"].is_null(), "{cue}");
+    }
 
     let demo = dir.path().join("out/demo.mp4");
     let o = moodshift(&["demo", "-o", demo.to_str().unwrap()]);

@@ -672,18 +672,45 @@ fn the_strength_calibration_reaches_posed_strength_and_half_intensity_gives_half
     assert!((0.35..=0.65).contains(&share), "{seen_half} of {seen_full}");
     assert!((asked_half / asked_full - 0.5).abs() < 0.02);
 
-    // Off: the calibration is dropped and intensity 1 is the mapping's own change.
+    // Off: the calibration is dropped and intensity 1 is the mapping's own change: the curves
+    // lose the added upper-lip raise and the smile keeps its (unit) gain.
+    use moodshift::export::readback::cue_of;
+    let change = |p: &Project, cue: &str| {
+        let perf = p.performance.as_ref().unwrap();
+        let curves = &p.transformed.as_ref().unwrap().frames;
+        let n = perf.frames.len() as f32;
+        perf.frames
+            .iter()
+            .zip(curves)
+            .map(|(f, t)| cue_of(cue, t) - cue_of(cue, &f.weights))
+            .sum::<f32>()
+            / n
+    };
     let mut p = Project::load(&path).unwrap();
     p.segments[0].intensity = 1.0;
     p.save(&path).unwrap();
+    export_project(
+        &path,
+        &dir.path().join("again.mp4"),
+        ModelSet::bundled(),
+        &calibrated,
+    )
+    .unwrap();
+    let with = Project::load(&path).unwrap();
     let plain = dir.path().join("plain.mp4");
     export_project(&path, &plain, ModelSet::bundled(), &options()).unwrap();
-    let p = Project::load(&path).unwrap();
-    assert!(p.strength.is_empty());
-    let (_, asked_plain) = smile_seen(&plain);
+    let without = Project::load(&path).unwrap();
+    assert!(without.strength.is_empty());
+    let raise = change(&with, "mouthUpperUp") - change(&without, "mouthUpperUp");
     assert!(
-        (asked_plain - asked_full / smile.gain).abs() < 0.05,
-        "{asked_plain} vs {asked_full} / {}",
+        (raise - upper.offset).abs() < 0.05,
+        "{raise} vs {}",
+        upper.offset
+    );
+    let smiles = (change(&with, "mouthSmile"), change(&without, "mouthSmile"));
+    assert!(
+        (smiles.0 / smiles.1 - smile.gain).abs() < 0.05,
+        "{smiles:?}, gain {}",
         smile.gain
     );
 }

@@ -513,12 +513,18 @@ impl Editor {
                     self.restart_worker(ctx);
                 }
                 if matches!(kind, JobKind::Export(_)) {
-                    // The export cached the transformed curves in the file; take them.
+                    // The export cached the transformed curves and the segments' strength
+                    // calibration in the file; take them.
                     if let Some(doc) = self.doc.as_mut()
                         && !doc.is_dirty()
                         && let Ok(saved) = moodshift::project::Project::load(&doc.path)
                     {
                         doc.project.transformed = saved.transformed;
+                        if doc.project.strength != saved.strength {
+                            // The preview and the curves apply the new calibration.
+                            doc.project.strength = saved.strength;
+                            self.restart_worker(ctx);
+                        }
                     }
                 }
                 self.info(summary);
@@ -1540,8 +1546,17 @@ fn strength_lines(ui: &mut egui::Ui, project: &moodshift::project::Project, k: u
                 "Strength on this face ({} frames read back):",
                 s.frames
             ));
-            for line in s.describe().split(", ") {
-                ui.label(format!("  {line}"));
+            // Spelled without arrows and multiplication signs (the editor's font has neither).
+            for c in &s.cues {
+                let lever = if c.offset != 0.0 {
+                    format!("{:+.2} added", c.offset)
+                } else {
+                    format!("gain {:.2}", c.gain)
+                };
+                ui.label(format!(
+                    "  {} {lever} (posed {:+.2}, read {:+.2}, now {:+.2})",
+                    c.cue, c.goal, c.seen_before, c.seen_after
+                ));
             }
         }
         Some(_) => {

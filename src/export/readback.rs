@@ -18,7 +18,7 @@ use crate::project::Project;
 pub use crate::project::readback::{ASKED, CueChange, ReadbackRecord, SEEN_SHARE, SpanCheck};
 use crate::project::strength::tracked_fingerprint;
 use crate::track::{TrackerSettings, track_video};
-use crate::transform::timeline::envelope;
+use crate::transform::timeline::perceived;
 
 /// The cues, each the mean of its shapes (ARKit names; a name without a side stands for its
 /// left and right shapes); the shapes the network never reports (cheekSquint, cheekPuff,
@@ -167,7 +167,7 @@ pub fn check(
             if let Some(calibrated) = calibrated {
                 let edited: Vec<f64> = (s.start..s.end.min(frames))
                     .filter(|&n| asked(n).is_some())
-                    .map(|n| envelope(s, n))
+                    .map(|n| perceived(s, n))
                     .collect();
                 let share = edited.iter().sum::<f64>() / edited.len().max(1) as f64;
                 for cue in &mut checked.cues {

@@ -31,8 +31,9 @@ pub const SAMPLES: usize = 16;
 
 /// The least and the largest factor on a cue's change: the calibration strengthens an edit that
 /// reads weaker than posed and never weakens one (the 16 frames' read-back runs up to a fifth
-/// above the whole clip's, and an edit already at posed strength reads as meant).
-pub const GAIN: (f32, f32) = (1.0, 3.0);
+/// above the whole clip's, and an edit already at posed strength reads as meant); at three times
+/// the bundled disgusted model's upper-lip raise the nose and lip folded on d20.
+pub const GAIN: (f32, f32) = (1.0, 2.0);
 
 /// Rounds of updating the gains (each followed by a read-back).
 pub const ROUNDS: usize = 3;

@@ -6,7 +6,10 @@
 //!
 //! Each goal is the middle of the two actors' range, for the cues the network reads on faces
 //! (mouthFrown is left out: the network reads ICT's frown as 0.01 of itself and real posed sad
-//! frowns as +0.05…+0.27, docs/RIG.md, so no gain could be measured against it).
+//! frowns as +0.05…+0.27, docs/RIG.md, so no gain could be measured against it). Sad faces
+//! lower the brows (one actor, 0…+0.42) or raise their inner ends (the other, +0.18); both are
+//! goals: raising browDown lowers the read-back of browInnerUp (d12: +0.06 → −0.28), but face-api
+//! reads the lowered brows as sad (d12: P(sad) 0.52 with both goals, 0.16 with the raise alone).
 
 use super::Expression;
 

@@ -169,7 +169,8 @@ pub struct Segment {
     pub end: usize,
     /// Target expression name.
     pub expression: String,
-    /// Strength in [0, 1]: the share of the transformed change `v* − v` applied.
+    /// Strength in [0, 1]: how much of the transformed change `v* − v` is seen (the share
+    /// applied is intensity ^ 0.75, `transform::timeline::INTENSITY_EXPONENT`).
     pub intensity: f32,
     /// Frames over which the change fades in at the start.
     #[serde(default)]

@@ -78,11 +78,16 @@ fn smoothstep(x: f64) -> f64 {
     x * x * (3.0 - 2.0 * x)
 }
 
-/// How much of the segment's change frame `frame` gets, in [0, 1]: the intensity times a
-/// smoothstep ramp over the first `ease_in` and the last `ease_out` frames (0 outside the
-/// segment). An eased ramp is never 0 on a segment frame and rises in ease + 1 small steps, so
-/// an eased segment starts and ends without a jump.
-pub fn envelope(segment: &Segment, frame: usize) -> f64 {
+/// The segment's intensity as the share of the change applied: intensity ^ this. Face readers
+/// answer a partial change less than in proportion (MediaPipe's blendshape network read half of
+/// a calibrated smile's change as 34–42 % of its reading on three faces, docs/QUALITY.md), so
+/// intensity 0.5 applies 0.59 of the change and reads about half.
+pub const INTENSITY_EXPONENT: f64 = 0.75;
+
+/// The smoothstep ramp of a segment at `frame`: over the first `ease_in` and the last
+/// `ease_out` frames (0 outside the segment). An eased ramp is never 0 on a segment frame and
+/// rises in ease + 1 small steps, so an eased segment starts and ends without a jump.
+fn ramp(segment: &Segment, frame: usize) -> f64 {
     if frame < segment.start || frame >= segment.end {
         return 0.0;
     }
@@ -95,7 +100,19 @@ pub fn envelope(segment: &Segment, frame: usize) -> f64 {
     };
     let rise = ramp(frame - segment.start + 1, segment.ease_in);
     let fall = ramp(segment.end - frame, segment.ease_out);
-    f64::from(segment.intensity.clamp(0.0, 1.0)) * rise.min(fall)
+    rise.min(fall)
+}
+
+/// How much of the segment's change frame `frame` gets, in [0, 1]: the intensity (through
+/// [`INTENSITY_EXPONENT`]) times the ease ramp.
+pub fn envelope(segment: &Segment, frame: usize) -> f64 {
+    f64::from(segment.intensity.clamp(0.0, 1.0)).powf(INTENSITY_EXPONENT) * ramp(segment, frame)
+}
+
+/// How much of the segment's change a viewer should see at `frame`: the intensity times the
+/// ease ramp (what [`envelope`] applies, as read).
+pub fn perceived(segment: &Segment, frame: usize) -> f64 {
+    f64::from(segment.intensity.clamp(0.0, 1.0)) * ramp(segment, frame)
 }
 
 #[cfg(test)]
@@ -145,5 +162,12 @@ mod tests {
         assert!(biggest < 0.3, "largest step {biggest}");
         // Without easing the segment switches on at its first frame.
         assert_eq!(envelope(&segment(10, 30, 0, 0), 10), 1.0);
+        // Half intensity applies 0.59 of the change, to be seen as half.
+        let half = Segment {
+            intensity: 0.5,
+            ..segment(10, 30, 0, 0)
+        };
+        assert!((envelope(&half, 20) - 0.5f64.powf(0.75)).abs() < 1e-12);
+        assert_eq!(perceived(&half, 20), 0.5);
     }
 }
