@@ -218,7 +218,9 @@ fn transcode_and_demo_write_their_outputs() {
 }
 
 #[test]
-fn ctrl_c_stops_cleanly_without_a_half_file() {
+/// Ctrl-C, `kill` (SIGTERM) and a closing terminal (SIGHUP) stop an export the same way: exit
+/// 130, the partial file removed, nothing under the final name (issue 20).
+fn ctrl_c_term_and_hup_stop_cleanly_without_a_half_file() {
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("in.mp4");
     common::ffmpeg(&format!(
@@ -227,48 +229,53 @@ fn ctrl_c_stops_cleanly_without_a_half_file() {
         input.display()
     ));
     let out = dir.path().join("out.mp4");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_moodshift"))
-        .args([
-            "transcode",
-            input.to_str().unwrap(),
-            out.to_str().unwrap(),
-            "--preset",
-            "slow",
-        ])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let partial = |d: &std::path::Path| {
-        std::fs::read_dir(d)
-            .unwrap()
-            .filter_map(|e| e.ok())
-            .any(|e| {
-                e.file_name()
-                    .to_string_lossy()
-                    .contains("moodshift-partial")
-            })
-    };
-    let start = std::time::Instant::now();
-    while !partial(dir.path()) {
-        assert!(start.elapsed().as_secs() < 60, "the export never started");
+    for signal in ["-INT", "-TERM", "-HUP"] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_moodshift"))
+            .args([
+                "transcode",
+                input.to_str().unwrap(),
+                out.to_str().unwrap(),
+                "--preset",
+                "slow",
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let partial = |d: &std::path::Path| {
+            std::fs::read_dir(d)
+                .unwrap()
+                .filter_map(|e| e.ok())
+                .any(|e| {
+                    e.file_name()
+                        .to_string_lossy()
+                        .contains("moodshift-partial")
+                })
+        };
+        let start = std::time::Instant::now();
+        while !partial(dir.path()) {
+            assert!(start.elapsed().as_secs() < 60, "the export never started");
+            assert!(
+                child.try_wait().unwrap().is_none(),
+                "finished before it could be interrupted"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        let killed = Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(killed.success());
+        let o = child.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(130), "{signal}: {}", stderr(&o));
+        assert!(stderr(&o).contains("cancelled"), "{signal}: {}", stderr(&o));
+        assert!(!out.exists(), "{signal}: no file under the final name");
         assert!(
-            child.try_wait().unwrap().is_none(),
-            "finished before it could be interrupted"
+            !partial(dir.path()),
+            "{signal}: the partial file is removed"
         );
-        std::thread::sleep(std::time::Duration::from_millis(50));
     }
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    let killed = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
-    let o = child.wait_with_output().unwrap();
-    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
-    assert!(stderr(&o).contains("cancelled"), "{}", stderr(&o));
-    assert!(!out.exists(), "no file under the final name");
-    assert!(!partial(dir.path()), "the partial file is removed");
 }
 
 #[test]
