@@ -53,8 +53,9 @@ impl OutputFile {
                 parent.display()
             )));
         }
+        remove_stale_partials(&parent);
         let temp_name = format!(
-            ".{}.moodshift-partial-{}",
+            ".{}{PARTIAL}{}",
             name.to_string_lossy(),
             std::process::id()
         );
@@ -94,6 +95,37 @@ impl Drop for OutputFile {
     fn drop(&mut self) {
         if !self.committed {
             let _ = std::fs::remove_file(&self.temp_path);
+        }
+    }
+}
+
+/// The marker in a partial output's name, followed by the writing process's id.
+const PARTIAL: &str = ".moodshift-partial-";
+
+/// Removes the partial outputs in `folder` left by processes that no longer run (killed with
+/// SIGKILL, or the machine went down): `.NAME.moodshift-partial-PID` whose PID is gone. Only
+/// where running processes can be listed (`/proc`); a file another user owns stays.
+fn remove_stale_partials(folder: &Path) {
+    let proc = Path::new("/proc");
+    if !proc.join("self").exists() {
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(folder) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        let Some(pid) = name
+            .starts_with('.')
+            .then(|| name.rsplit_once(PARTIAL))
+            .flatten()
+            .and_then(|(_, pid)| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !proc.join(pid.to_string()).exists() {
+            let _ = std::fs::remove_file(entry.path());
         }
     }
 }
@@ -164,5 +196,26 @@ mod tests {
         out.commit().unwrap();
         assert_eq!(std::fs::read(&target).unwrap(), b"whole");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn partials_of_dead_processes_are_removed_by_the_next_output() {
+        let dir = tempfile::tempdir().unwrap();
+        // A process that has exited: its id is free (not reused this soon).
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead = child.id();
+        child.wait().unwrap();
+        let stale = dir.path().join(format!(".old.mp4{PARTIAL}{dead}"));
+        let alive = dir.path().join(format!(".other.mp4{PARTIAL}1"));
+        let unrelated = dir.path().join("notes.moodshift-partial-x");
+        for f in [&stale, &alive, &unrelated] {
+            std::fs::write(f, b"half").unwrap();
+        }
+        let out = OutputFile::create(&dir.path().join("new.mp4"), &[], false).unwrap();
+        assert!(!stale.exists(), "the dead process's partial file is removed");
+        assert!(alive.exists(), "a running process's (pid 1) is kept");
+        assert!(unrelated.exists());
+        drop(out);
     }
 }
