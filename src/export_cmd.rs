@@ -17,6 +17,21 @@ use moodshift::transform::timeline::{parse_duration, parse_time};
 
 use crate::{EncodeArgs, cancel_flag, frame_progress, progress_bar};
 
+/// The checks of an export's output and encoder settings, made before any work (tracking, the
+/// project's cache): the output's name, folder and container, not an input, not an existing file
+/// without `--overwrite`, a CRF x264 takes.
+fn check_output(output: &Path, inputs: &[&Path], encode: &EncodeArgs) -> anyhow::Result<()> {
+    moodshift::media::OutputFile::create(output, inputs, encode.overwrite)?;
+    moodshift::media::encode::Container::from_path(output)?;
+    if !(0.0..=51.0).contains(&encode.crf) {
+        bail!(
+            "--crf {}: give a value from 0 (lossless) to 51 (smallest); 18 is visually transparent",
+            encode.crf
+        );
+    }
+    Ok(())
+}
+
 /// `moodshift export PROJECT -o OUT`; with `calibrate`, each segment's strength calibrated on
 /// this face first (cached in the project); with `check`, the read-back of the output against
 /// the source at the end (`moodshift check`).
@@ -31,6 +46,7 @@ pub fn run_export(
 ) -> anyhow::Result<()> {
     let set = ModelSet::with_user_models(models)?;
     let loaded = Project::load(project)?;
+    check_output(output, &[&loaded.source_path(project), project], encode)?;
     if loaded.segments.is_empty() {
         bail!(
             "{}: no segments to apply (add one with `moodshift segment add`); `moodshift \
@@ -134,6 +150,7 @@ pub fn run_transform_video(
     calibrate: bool,
 ) -> anyhow::Result<()> {
     let project_path = output.with_extension("ron");
+    check_output(output, &[input], encode)?;
     if project_path.exists() && !encode.overwrite {
         bail!(
             "{} exists (the project this command keeps beside the output); pass --overwrite \

@@ -185,7 +185,7 @@ enum Command {
         #[arg(long)]
         segment: Option<String>,
         /// Strength in [0, 1].
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         intensity: f32,
         /// Fade-in and fade-out length (frames or seconds).
         #[arg(long, default_value = "0.3s")]
@@ -288,7 +288,7 @@ enum Command {
         #[arg(long, default_value_t = 25_000)]
         min_steps: usize,
         /// Adam learning rate (for the first half of training, then falling linearly to 0).
-        #[arg(long, default_value_t = 1e-3)]
+        #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
         rate: f32,
         /// Random seed.
         #[arg(long, default_value_t = 1)]
@@ -367,7 +367,7 @@ enum Command {
 #[derive(clap::Args)]
 struct EncodeArgs {
     /// x264 constant rate factor (0 lossless, 18 visually transparent, 23 x264's default).
-    #[arg(long, default_value_t = 18.0)]
+    #[arg(long, default_value_t = 18.0, allow_negative_numbers = true)]
     crf: f32,
     /// x264 preset (slower = smaller file at the same quality).
     #[arg(long, value_enum, default_value_t = Preset::Medium)]

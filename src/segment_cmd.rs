@@ -65,7 +65,7 @@ pub enum SegmentAction {
 #[derive(Args)]
 pub struct Shape {
     /// Strength in [0, 1] (add: 1).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     intensity: Option<f32>,
     /// Fade-in length: frames or seconds (0.5s) (add: 0).
     #[arg(long)]

@@ -106,6 +106,55 @@ fn errors_are_one_line_with_a_failure_exit() {
     assert!(!dir.path().join("o.mp4").exists());
 }
 
+/// `transform` checks its output, its encoder settings and its numbers before tracking (issue
+/// 20): a bad CRF, a container it cannot write, the input as output, a negative intensity fail
+/// at once with a one-line message in the user's words, and nothing is left in the folder.
+#[test]
+fn transform_checks_its_output_before_it_tracks_and_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let carphone = moodshift::samples::carphone();
+    let out = |name: &str| dir.path().join(name).display().to_string();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec!["--crf".into(), "-5".into(), "-o".into(), out("a.mp4")],
+            "--crf -5: give a value from 0",
+        ),
+        (
+            vec!["-o".into(), out("a.avi")],
+            "unsupported output container '.avi'",
+        ),
+        (
+            vec!["-o".into(), carphone.display().to_string()],
+            "never overwrites its input",
+        ),
+        (
+            vec!["--intensity".into(), "-1".into(), "-o".into(), out("a.mp4")],
+            "intensity -1 is outside 0–1",
+        ),
+    ];
+    for (extra, message) in cases {
+        let mut args: Vec<String> = vec![
+            "transform".into(),
+            carphone.display().to_string(),
+            "--to".into(),
+            "happy".into(),
+        ];
+        args.extend(extra);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = moodshift(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        let err = stderr(&o);
+        assert!(
+            err.starts_with("error: ") && err.contains(message),
+            "{args:?}: {err}"
+        );
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        // Tracking would have left the project, its backup and the landmark cache.
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().flatten().collect();
+        assert!(left.is_empty(), "{args:?} left {left:?}");
+    }
+}
+
 #[test]
 fn transcode_and_demo_write_their_outputs() {
     let dir = tempfile::tempdir().unwrap();

@@ -54,11 +54,7 @@ impl OutputFile {
             )));
         }
         remove_stale_partials(&parent);
-        let temp_name = format!(
-            ".{}{PARTIAL}{}",
-            name.to_string_lossy(),
-            std::process::id()
-        );
+        let temp_name = format!(".{}{PARTIAL}{}", name.to_string_lossy(), std::process::id());
         Ok(OutputFile {
             final_path: path.to_path_buf(),
             temp_path: parent.join(temp_name),
@@ -213,7 +209,10 @@ mod tests {
             std::fs::write(f, b"half").unwrap();
         }
         let out = OutputFile::create(&dir.path().join("new.mp4"), &[], false).unwrap();
-        assert!(!stale.exists(), "the dead process's partial file is removed");
+        assert!(
+            !stale.exists(),
+            "the dead process's partial file is removed"
+        );
         assert!(alive.exists(), "a running process's (pid 1) is kept");
         assert!(unrelated.exists());
         drop(out);
