@@ -138,12 +138,35 @@ fn malformed_and_future_projects_give_clear_errors() {
     let err = Project::load(&broken).unwrap_err();
     assert!(matches!(err, ProjectError::Malformed { .. }), "{err}");
     assert!(err.to_string().contains("5:"), "{err}");
-    // Not RON at all.
-    std::fs::write(&broken, "this is not a project\n").unwrap();
-    assert!(matches!(
-        Project::load(&broken).unwrap_err(),
-        ProjectError::Malformed { .. }
-    ));
+    // Not RON at all, empty, binary, cut off: said in words, not the parser's.
+    let half = (0..=text.len() / 2)
+        .rev()
+        .find(|&i| text.is_char_boundary(i))
+        .unwrap();
+    for (content, says) in [
+        (
+            b"this is not a project\n".to_vec(),
+            "does not start like a moodshift project",
+        ),
+        (Vec::new(), "the file is empty"),
+        (
+            vec![0, 0, 0, 0x18, 0x66, 0x74, 0x79, 0x70, 0xff, 0xfe],
+            "it is not text",
+        ),
+        (text[..half].as_bytes().to_vec(), "the file ends early"),
+    ] {
+        std::fs::write(&broken, &content).unwrap();
+        let err = Project::load(&broken).unwrap_err();
+        assert!(matches!(err, ProjectError::Malformed { .. }), "{err}");
+        assert!(err.to_string().contains(says), "{err}");
+        assert!(!err.to_string().contains("Expected"), "{err}");
+    }
+    // Saved with a UTF-8 byte-order mark: loads as the same project.
+    std::fs::write(&broken, format!("\u{feff}{text}")).unwrap();
+    assert_eq!(
+        Project::load(&broken).unwrap(),
+        Project::load(&path).unwrap()
+    );
     // A newer schema, even with fields this build does not know.
     let future = text.replacen("schema: 1,", "schema: 7,\n    wrinkles: [1, 2],", 1);
     std::fs::write(&broken, future).unwrap();

@@ -396,15 +396,47 @@ impl Project {
     /// Loads a project; unknown or newer schemas and malformed files give a clear error (with
     /// the line and column of the problem).
     pub fn load(path: &Path) -> Result<Self, ProjectError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ProjectError::Io {
+        let bytes = std::fs::read(path).map_err(|source| ProjectError::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        let malformed = |e: ron::error::SpannedError| ProjectError::Malformed {
+        let said = |reason: &str| ProjectError::Malformed {
             path: path.to_path_buf(),
-            reason: e.to_string(),
+            reason: reason.to_string(),
         };
-        let header: Header = ron::from_str(&text).map_err(malformed)?;
+        let text = String::from_utf8(bytes).map_err(|_| {
+            said("it is not text (a video or another binary file?); give the project's .ron file")
+        })?;
+        // A byte-order mark, as some editors save UTF-8, is not part of the project.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+        if text.trim().is_empty() {
+            return Err(said("the file is empty"));
+        }
+        // A problem at the very end of the text is a file cut off, not a bad value.
+        let last_line = text.trim_end().lines().count();
+        let malformed = |e: ron::error::SpannedError| {
+            if e.code == ron::Error::Eof || e.span.end.line >= last_line {
+                said("the file ends early (cut off while it was written or copied?)")
+            } else {
+                ProjectError::Malformed {
+                    path: path.to_path_buf(),
+                    reason: e.to_string(),
+                }
+            }
+        };
+        // Text that does not even open a structure is some other file; inside one, the parser's
+        // place of the problem helps whoever edited it.
+        let header: Header = ron::from_str(text).map_err(|e| {
+            let opening = text
+                .lines()
+                .map(str::trim)
+                .find(|l| !l.is_empty() && !l.starts_with("//"));
+            if opening.is_some_and(|l| l.starts_with('(')) {
+                malformed(e)
+            } else {
+                said("it does not start like a moodshift project (`(schema: …`)")
+            }
+        })?;
         if header.schema > SCHEMA {
             return Err(ProjectError::NewerSchema {
                 path: path.to_path_buf(),
@@ -417,7 +449,7 @@ impl Project {
                 reason: "schema 0 does not exist".into(),
             });
         }
-        ron::from_str(&text).map_err(malformed)
+        ron::from_str(text).map_err(malformed)
     }
 
     /// The RON text of the project: structure indented, each list of numbers on one line and
