@@ -153,7 +153,7 @@ fn malformed_and_future_projects_give_clear_errors() {
             vec![0, 0, 0, 0x18, 0x66, 0x74, 0x79, 0x70, 0xff, 0xfe],
             "it is not text",
         ),
-        (text[..half].as_bytes().to_vec(), "the file ends early"),
+        (text.as_bytes()[..half].to_vec(), "the file ends early"),
     ] {
         std::fs::write(&broken, &content).unwrap();
         let err = Project::load(&broken).unwrap_err();
