@@ -130,11 +130,9 @@ impl SegmentStrength {
     }
 }
 
-/// The fingerprint of what a calibration was measured on: the tracked identity and every
-/// frame's presence and weights.
-pub fn tracked_fingerprint(perf: &super::Performance) -> String {
-    use sha2::{Digest, Sha256};
-    let mut h = Sha256::new();
+/// Feeds the tracked identity and every frame's presence and weights to `h`.
+pub fn hash_performance(h: &mut sha2::Sha256, perf: &super::Performance) {
+    use sha2::Digest;
     for p in &perf.identity {
         for c in p {
             h.update(c.to_le_bytes());
@@ -146,5 +144,13 @@ pub fn tracked_fingerprint(perf: &super::Performance) -> String {
             h.update(w.to_le_bytes());
         }
     }
+}
+
+/// The fingerprint of what a calibration was measured on: the tracked identity and every
+/// frame's presence and weights.
+pub fn tracked_fingerprint(perf: &super::Performance) -> String {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    hash_performance(&mut h, perf);
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }

@@ -18,7 +18,9 @@ use crate::face::topology::{
 };
 use crate::fit::Presence;
 use crate::mapping::{Expression, ModelSet, Route};
-use crate::project::strength::{SegmentStrength, SlotStrength, tracked_fingerprint};
+use crate::project::strength::{
+    SegmentStrength, SlotStrength, hash_performance, tracked_fingerprint,
+};
 use crate::project::{
     LipTerm, Project, Segment, TransformSettings, TransformedCurves, check_segments,
 };
@@ -80,17 +82,7 @@ pub fn fingerprint(project: &Project, models: &ModelSet) -> String {
         h.update(m.to_bytes());
     }
     if let Some(perf) = &project.performance {
-        for p in &perf.identity {
-            for c in p {
-                h.update(c.to_le_bytes());
-            }
-        }
-        for f in &perf.frames {
-            h.update([f.presence as u8]);
-            for w in &f.weights {
-                h.update(w.to_le_bytes());
-            }
-        }
+        hash_performance(&mut h, perf);
     }
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
