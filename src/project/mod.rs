@@ -212,27 +212,29 @@ impl Segment {
 }
 
 /// Checks a timeline: every segment non-empty, inside the video's `frames`, with intensity in
-/// [0, 1] and eases that fit, and no two overlapping. The message names the offending segments
-/// (numbered from 1 in start order).
+/// [0, 1] (NaN is not) and eases that fit, and no two overlapping. The message names every
+/// problem at once (joined by `; `), each with its segment (numbered from 1 as stored).
 pub fn check_segments(segments: &[Segment], frames: usize) -> Result<(), String> {
     let mut order: Vec<usize> = (0..segments.len()).collect();
     order.sort_by_key(|&i| (segments[i].start, segments[i].end));
+    let mut problems = Vec::new();
     for &i in &order {
         let s = &segments[i];
         let name = format!("segment {} ({}–{})", i + 1, s.start, s.end);
         if s.start >= s.end {
-            return Err(format!(
+            problems.push(format!(
                 "{name}: it ends before it starts (end is one past the last frame)"
             ));
+            continue;
         }
         if s.end > frames {
-            return Err(format!("{name}: the video has only {frames} frames"));
+            problems.push(format!("{name}: the video has only {frames} frames"));
         }
         if !(0.0..=1.0).contains(&s.intensity) {
-            return Err(format!("{name}: intensity {} is outside 0–1", s.intensity));
+            problems.push(format!("{name}: intensity {} is outside 0–1", s.intensity));
         }
         if s.ease_in + s.ease_out > s.end - s.start {
-            return Err(format!(
+            problems.push(format!(
                 "{name}: ease-in {} + ease-out {} frames are longer than the segment's {}",
                 s.ease_in,
                 s.ease_out,
@@ -243,7 +245,7 @@ pub fn check_segments(segments: &[Segment], frames: usize) -> Result<(), String>
     for pair in order.windows(2) {
         let (a, b) = (&segments[pair[0]], &segments[pair[1]]);
         if b.start < a.end {
-            return Err(format!(
+            problems.push(format!(
                 "segment {} ({}–{}) overlaps segment {} ({}–{}); segments may touch but not overlap",
                 pair[0] + 1,
                 a.start,
@@ -254,7 +256,11 @@ pub fn check_segments(segments: &[Segment], frames: usize) -> Result<(), String>
             ));
         }
     }
-    Ok(())
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(problems.join("; "))
+    }
 }
 
 /// Settings of the expression transformation (Eq. 6), as stored with the project.
@@ -616,6 +622,26 @@ fn relative_to(video: &Path, project: &Path) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_timeline_reports_every_problem_at_once() {
+        let mut bad = Segment::new(10, 40, "happy");
+        bad.intensity = f32::NAN;
+        let mut long = Segment::new(50, 200, "sad");
+        long.intensity = 7.0;
+        let overlapping = Segment::new(30, 45, "angry");
+        let err = check_segments(&[bad, long, overlapping], 120).unwrap_err();
+        for part in [
+            "segment 1 (10–40): intensity NaN is outside 0–1",
+            "segment 2 (50–200): the video has only 120 frames",
+            "segment 2 (50–200): intensity 7 is outside 0–1",
+            "segment 1 (10–40) overlaps segment 3 (30–45)",
+        ] {
+            assert!(err.contains(part), "{part}: {err}");
+        }
+        assert_eq!(err.lines().count(), 1);
+        assert!(check_segments(&[Segment::new(0, 10, "happy")], 120).is_ok());
+    }
 
     fn sample(dir: &Path) -> (Project, PathBuf) {
         let video = dir.join("carphone.mp4");
