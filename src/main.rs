@@ -162,13 +162,8 @@ enum Command {
         models: Vec<PathBuf>,
         #[command(flatten)]
         encode: EncodeArgs,
-        /// Skip the read-back of the output (`moodshift check`) at the end.
-        #[arg(long)]
-        no_check: bool,
-        /// Skip the strength calibration on this face (intensity 1 is then the mapping's own
-        /// change); drops the project's calibrations.
-        #[arg(long)]
-        no_calibrate: bool,
+        #[command(flatten)]
+        steps: StepArgs,
     },
     /// One shot: a new project for IN (beside the output), tracking, one segment and the export.
     Transform {
@@ -198,13 +193,8 @@ enum Command {
         appearance: AppearanceKind,
         #[command(flatten)]
         encode: EncodeArgs,
-        /// Skip the read-back of the output (`moodshift check`) at the end.
-        #[arg(long)]
-        no_check: bool,
-        /// Skip the strength calibration on this face (intensity 1 is then the mapping's own
-        /// change); drops the project's calibrations.
-        #[arg(long)]
-        no_calibrate: bool,
+        #[command(flatten)]
+        steps: StepArgs,
     },
     /// Write one frame of a project as source | result | result with the target mesh drawn over.
     Preview {
@@ -362,6 +352,18 @@ enum Command {
     },
     /// Measure throughput beside the ffmpeg CLI on the same files.
     Bench(BenchOptions),
+}
+
+/// The steps around an export that can be skipped.
+#[derive(clap::Args)]
+struct StepArgs {
+    /// Skip the read-back of the output (`moodshift check`) at the end.
+    #[arg(long)]
+    no_check: bool,
+    /// Skip the strength calibration on this face (intensity 1 is then the mapping's own
+    /// change); drops the project's calibrations.
+    #[arg(long)]
+    no_calibrate: bool,
 }
 
 #[derive(clap::Args)]
@@ -547,16 +549,15 @@ fn run(command: Command) -> anyhow::Result<()> {
             appearance,
             models,
             encode,
-            no_check,
-            no_calibrate,
+            steps,
         } => run_export(
             &project,
             &output,
             appearance,
             &models,
             &encode,
-            !no_check,
-            !no_calibrate,
+            !steps.no_check,
+            !steps.no_calibrate,
         ),
         Command::Transform {
             input,
@@ -568,8 +569,7 @@ fn run(command: Command) -> anyhow::Result<()> {
             output,
             appearance,
             encode,
-            no_check,
-            no_calibrate,
+            steps,
         } => run_transform_video(
             &input,
             to,
@@ -580,8 +580,8 @@ fn run(command: Command) -> anyhow::Result<()> {
             &output,
             appearance,
             &encode,
-            !no_check,
-            !no_calibrate,
+            !steps.no_check,
+            !steps.no_calibrate,
         ),
         Command::Preview {
             project,
