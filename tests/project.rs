@@ -458,3 +458,53 @@ fn identity_can_be_lent_by_another_project_of_the_same_person() {
     assert!(worst < 0.02, "largest weight difference {worst}");
     assert!(pb.mean_error_iod < 0.015, "{}", pb.mean_error_iod);
 }
+
+/// Issue 20: a save never destroys the last good state. A read-only project is refused before
+/// anything is written; a backup that cannot be written (here its temporary file's place is
+/// taken by a folder, as a full disk would fail the copy) keeps the old backup and the project
+/// as they were, and the message names the backup.
+#[test]
+fn a_failed_save_keeps_the_project_and_its_backup() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let path = copy_project(dir.path());
+    let mut p = Project::load(&path).unwrap();
+    p.save(&path).unwrap();
+    let backup = moodshift::project::backup_path(&path);
+    let (text, old_backup) = (
+        std::fs::read(&path).unwrap(),
+        std::fs::read(&backup).unwrap(),
+    );
+    p.segments.push(project::Segment::new(0, 10, "happy"));
+
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o444)).unwrap();
+    let err = p.save(&path).unwrap_err();
+    assert!(matches!(err, ProjectError::ReadOnly { .. }), "{err}");
+    assert!(err.to_string().contains("read-only"), "{err}");
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o644)).unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), text);
+    assert_eq!(std::fs::read(&backup).unwrap(), old_backup);
+
+    let mut blocked = backup.as_os_str().to_owned();
+    blocked.push(".partial");
+    std::fs::create_dir(&blocked).unwrap();
+    let err = p.save(&path).unwrap_err();
+    assert!(err.to_string().contains(".bak"), "{err}");
+    assert_eq!(std::fs::read(&path).unwrap(), text);
+    assert_eq!(std::fs::read(&backup).unwrap(), old_backup);
+    std::fs::remove_dir(&blocked).unwrap();
+
+    // Nothing in the way: saved, the backup is the version before, no temporary file left.
+    p.save(&path).unwrap();
+    assert_eq!(std::fs::read(&backup).unwrap(), text);
+    assert_eq!(
+        Project::load(&path).unwrap().segments.len(),
+        p.segments.len()
+    );
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| !n.contains("partial")), "{names:?}");
+}

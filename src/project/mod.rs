@@ -33,6 +33,14 @@ pub enum ProjectError {
         /// The cause.
         source: std::io::Error,
     },
+    /// The project file may not be written.
+    #[error(
+        "{path}: the project file is read-only; make it writable (chmod u+w) or save it under another name"
+    )]
+    ReadOnly {
+        /// The file.
+        path: PathBuf,
+    },
     /// The file is not a valid project.
     #[error("{path}: not a valid moodshift project: {reason}")]
     Malformed {
@@ -510,6 +518,12 @@ impl Project {
     /// version as `path.bak` and renames the new one into place. A crash at any point leaves the
     /// previous project file whole.
     pub fn save(&self, path: &Path) -> Result<(), ProjectError> {
+        // A read-only project is refused before anything (the new text, the backup) is written.
+        if std::fs::metadata(path).is_ok_and(|m| m.permissions().readonly()) {
+            return Err(ProjectError::ReadOnly {
+                path: path.to_path_buf(),
+            });
+        }
         let temp = self.write_temp(path)?;
         install(temp, path)
     }
@@ -576,7 +590,7 @@ fn install(temp: tempfile::NamedTempFile, path: &Path) -> Result<(), ProjectErro
     // the usual 0644 for a new one.
     let permissions = match std::fs::metadata(path) {
         Ok(meta) => {
-            std::fs::copy(path, backup_path(path)).map_err(io)?;
+            rotate_backup(path)?;
             meta.permissions()
         }
         Err(_) => {
@@ -587,6 +601,25 @@ fn install(temp: tempfile::NamedTempFile, path: &Path) -> Result<(), ProjectErro
     temp.as_file().set_permissions(permissions).map_err(io)?;
     temp.persist(path).map_err(|e| io(e.error))?;
     Ok(())
+}
+
+/// Copies the project at `path` to its backup: whole into a temporary file first, renamed over
+/// the old backup only when complete, so a failed copy (a full disk) keeps the last good one.
+fn rotate_backup(path: &Path) -> Result<(), ProjectError> {
+    let backup = backup_path(path);
+    let mut partial = backup.as_os_str().to_owned();
+    partial.push(".partial");
+    let partial = PathBuf::from(partial);
+    let copied = std::fs::copy(path, &partial)
+        .and_then(|_| std::fs::File::open(&partial)?.sync_all())
+        .and_then(|_| std::fs::rename(&partial, &backup));
+    copied.map_err(|source| {
+        let _ = std::fs::remove_file(&partial);
+        ProjectError::Io {
+            path: backup,
+            source,
+        }
+    })
 }
 
 /// `path.bak`: the previous version kept by [`Project::save`].
