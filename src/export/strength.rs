@@ -130,7 +130,9 @@ pub fn calibrate(
         return Ok(Vec::new());
     };
     let tracked = tracked_fingerprint(perf);
-    let readers = Readers::new()?;
+    // The trackers and the network are loaded for the first segment that needs them (an export
+    // whose calibrations are all cached loads nothing).
+    let mut lazy: Option<Readers> = None;
     let transformer = Transformer::new(&perf.identity, &project.transform);
     let present = present_weights(project);
     let mut done = Vec::new();
@@ -167,6 +169,12 @@ pub fn calibrate(
                 perf.frames[i].presence == Presence::Tracked && perf.frames[i].pose.is_some()
             })
             .collect();
+        if lazy.is_none() {
+            lazy = Some(Readers::new()?);
+        }
+        let Some(readers) = lazy.as_ref() else {
+            continue;
+        };
         let count = SAMPLES.min(frames.len());
         let images = (0..count)
             .map(|k| {
