@@ -48,6 +48,12 @@ impl MouthInterior {
         }
     }
 
+    /// Where the upper incisors' edge shows in the image under `pose` (the upper row is rigid
+    /// with the head, so it does not depend on the weights).
+    pub fn incisor_edge(&self, pose: &Pose, camera: &Camera) -> [f32; 2] {
+        pose_points(&[self.teeth.upper_edge()], pose, camera).1[0]
+    }
+
     /// The teeth for jaw `weights` under `pose`, rasterised into a `width` × `height` frame;
     /// `lip_depth`: the target inner lips' mean camera depth.
     pub fn render(

@@ -173,13 +173,22 @@ pub struct MouthDonor {
     crop: RgbImage,
     /// The inner-lip contour in crop pixels.
     contour: Vec<[f32; 2]>,
+    /// The upper incisors' edge in crop pixels (where its upper teeth row ends).
+    incisors: [f32; 2],
     /// Mean colour of the lips (between the inner and the outer contour).
     lips: [f32; 3],
 }
 
 impl MouthDonor {
-    /// A donor from its decoded frame, its shape and its posed mesh's image points.
-    pub fn new(frame: usize, image: &RgbImage, shape: MouthShape, xy: &[[f32; 2]]) -> Self {
+    /// A donor from its decoded frame, its shape, its posed mesh's image points and where its
+    /// upper incisors' edge is in the image.
+    pub fn new(
+        frame: usize,
+        image: &RgbImage,
+        shape: MouthShape,
+        xy: &[[f32; 2]],
+        incisors: [f32; 2],
+    ) -> Self {
         let outer: Vec<[f32; 2]> = outer_lip_loop().iter().map(|&i| xy[i]).collect();
         let inner: Vec<[f32; 2]> = inner_lip_loop().iter().map(|&i| xy[i]).collect();
         let (lo, hi) = super::bounds(&outer);
@@ -198,6 +207,7 @@ impl MouthDonor {
                 .iter()
                 .map(|q| [q[0] - origin[0], q[1] - origin[1]])
                 .collect(),
+            incisors: [incisors[0] - origin[0], incisors[1] - origin[1]],
             crop,
         }
     }
@@ -291,7 +301,10 @@ impl MouthBank {
     pub fn warps(&self, r: &Retrieval, target: &[[f32; 2]]) -> Vec<Option<OpeningWarp>> {
         r.donors
             .iter()
-            .map(|&(i, _)| OpeningWarp::new(target, &self.donors[i].contour, INNER_CORNER))
+            .map(|&(i, _)| {
+                let d = &self.donors[i];
+                OpeningWarp::new(target, &d.contour, INNER_CORNER, Some(d.incisors))
+            })
             .collect()
     }
 
@@ -368,6 +381,7 @@ mod tests {
             shape: shape(open, 0.0),
             crop: RgbImage::new(8, 8),
             contour: vec![[0.0, 0.0]; inner_lip_loop().len()],
+            incisors: [0.0, 0.0],
             lips: [128.0; 3],
         };
         let bank = MouthBank::new(vec![donor(3, 0.4), donor(9, 0.9)]);

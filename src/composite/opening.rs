@@ -1,10 +1,10 @@
 //! The warp of a mouth opening into another (the interior of one inner-lip contour shown in
 //! another), column by column across the mouth rather than stretched from its centre: along
 //! the mouth the columns scale with the corners' distance; down a column the teeth keep their
-//! size — the upper part of the donor's column stays against the upper lip, the lower part
-//! against the lower lip — and where the target opens wider the gap between them is the
-//! cavity, as when a jaw drops. A target opening less than the donor squeezes the donor's
-//! column to fit.
+//! size — the upper part of the donor's column (its upper teeth, down to the upper incisors'
+//! edge) stays against the upper lip, the rest (the lower teeth) against the lower lip — and
+//! where the target opens wider the gap between them is the cavity, as when a jaw drops. A
+//! target opening less than the donor squeezes the donor's column to fit.
 
 use super::column_span;
 
@@ -77,6 +77,9 @@ pub struct OpeningWarp {
     donor: MouthFrame,
     /// Donor pixels per target pixel along the mouth.
     scale: f32,
+    /// Where the donor's upper teeth end, as a distance down its frame (the upper incisors'
+    /// edge); none: the middle of each column.
+    split: Option<f32>,
 }
 
 /// Width of the blend from a row's inner edge into the cavity, as a fraction of the row's
@@ -85,7 +88,10 @@ const FEATHER: f32 = 0.2;
 
 /// Gaps (target pixels) between the rows below which no cavity shows, and from which it shows
 /// in full.
-const GAP_PX: [f32; 2] = [0.5, 2.5];
+const GAP_PX: [f32; 2] = [0.5, FULL_GAP_PX];
+
+/// A gap between the rows (target pixels) from which the cavity shows in full.
+pub const FULL_GAP_PX: f32 = 2.5;
 
 fn smoothstep(a: f32, b: f32, x: f32) -> f32 {
     let t = ((x - a) / (b - a)).clamp(0.0, 1.0);
@@ -94,11 +100,20 @@ fn smoothstep(a: f32, b: f32, x: f32) -> f32 {
 
 impl OpeningWarp {
     /// The warp of `target` into `donor`; none when either mouth is too narrow to have a frame.
-    pub fn new(target: &[[f32; 2]], donor: &[[f32; 2]], corner: usize) -> Option<Self> {
+    /// `incisors`: the donor's upper incisor edge in its image, where the upper row ends (the
+    /// teeth above it stay against the upper lip, those below against the lower lip); none:
+    /// each column splits at its middle.
+    pub fn new(
+        target: &[[f32; 2]],
+        donor: &[[f32; 2]],
+        corner: usize,
+        incisors: Option<[f32; 2]>,
+    ) -> Option<Self> {
         let target = MouthFrame::new(target, corner)?;
         let donor = MouthFrame::new(donor, corner)?;
         Some(OpeningWarp {
             scale: donor.width / target.width,
+            split: incisors.map(|q| donor.to_local(q)[1]),
             target,
             donor,
         })
@@ -137,24 +152,24 @@ impl OpeningWarp {
             (s0 + (b - d0) * h_s / h_d, 0.0)
         } else {
             // Each row keeps its size against its lip; the gap between them is the cavity.
-            let row = h_s / (2.0 * k);
-            let feather = (FEATHER * row).max(1.0);
-            if b - d0 < row {
+            let upper = self.split.map_or(0.5 * h_s, |e| (e - s0).clamp(0.0, h_s));
+            let (up, low) = (upper / k, (h_s - upper) / k);
+            if b - d0 < up {
                 (s0 + (b - d0) * k, 0.0)
-            } else if d1 - b < row {
+            } else if d1 - b < low {
                 (s1 - (d1 - b) * k, 0.0)
             } else {
-                let into = (b - d0 - row).min(d1 - b - row);
-                let edge = if b - d0 < d1 - b {
-                    s0 + row * k
-                } else {
-                    s1 - row * k
-                };
+                let (from_up, from_low) = (b - d0 - up, d1 - b - low);
+                // The cavity takes its colour from the donor's split line, and fades in
+                // from the nearer row's edge.
+                let row = if from_up < from_low { up } else { low };
+                let feather = (FEATHER * row).max(1.0);
                 // A gap of a pixel or so is the lips' meeting line, not a cavity.
-                let gap = h_d - 2.0 * row;
+                let gap = h_d - up - low;
                 (
-                    edge,
-                    smoothstep(0.0, feather, into) * smoothstep(GAP_PX[0], GAP_PX[1], gap),
+                    s0 + upper,
+                    smoothstep(0.0, feather, from_up.min(from_low))
+                        * smoothstep(GAP_PX[0], GAP_PX[1], gap),
                 )
             }
         };
@@ -188,7 +203,7 @@ mod tests {
     #[test]
     fn a_wider_opening_keeps_the_rows_and_opens_a_cavity_between_them() {
         let (target, donor) = (mouth(20.0), mouth(8.0));
-        let warp = OpeningWarp::new(&target, &donor, 4).unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, None).unwrap();
         // Just below the upper lip: the donor's pixel just below its upper lip, no cavity.
         let top = warp.map([100.0, 41.0]).unwrap();
         assert!((top.at[1] - 47.0).abs() < 0.01, "{top:?}");
@@ -204,7 +219,7 @@ mod tests {
 
     #[test]
     fn the_column_ratio_compares_the_openings_column_by_column() {
-        let warp = OpeningWarp::new(&mouth(20.0), &mouth(8.0), 4).unwrap();
+        let warp = OpeningWarp::new(&mouth(20.0), &mouth(8.0), 4, None).unwrap();
         let r = warp.column_ratio([100.0, 50.0]).unwrap();
         assert!((r - 0.4).abs() < 0.01, "{r}");
         assert!(warp.column_ratio([140.0, 50.0]).is_none());
@@ -213,7 +228,7 @@ mod tests {
     #[test]
     fn a_narrower_opening_squeezes_the_donor_column() {
         let (target, donor) = (mouth(8.0), mouth(20.0));
-        let warp = OpeningWarp::new(&target, &donor, 4).unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, None).unwrap();
         for (y, expect) in [(46.0, 40.0), (50.0, 50.0), (54.0, 60.0)] {
             let w = warp.map([100.0, y]).unwrap();
             assert!((w.at[1] - expect).abs() < 0.01, "{y}: {w:?}");
@@ -232,7 +247,7 @@ mod tests {
             [o[0] + c * d[0] - s * d[1], o[1] + s * d[0] + c * d[1]]
         };
         let donor: Vec<[f32; 2]> = target.iter().map(|&q| turn(q)).collect();
-        let warp = OpeningWarp::new(&target, &donor, 4).unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, None).unwrap();
         for q in [[100.0, 47.0], [90.0, 52.0], [110.0, 50.0]] {
             let w = warp.map(q).unwrap();
             let want = turn(q);
@@ -241,5 +256,29 @@ mod tests {
                 "{q:?}: {w:?} vs {want:?}"
             );
         }
+    }
+
+    #[test]
+    fn the_rows_split_at_the_donors_incisor_edge() {
+        // The donor shows its upper teeth alone (their edge under its lower lip, at y 54 of
+        // its 46 … 54 column): opened wider, they all stay against the upper lip at their
+        // size, and the lower lip borders the cavity, not a repeat of the teeth's lower half.
+        let (target, donor) = (mouth(20.0), mouth(8.0));
+        let warp = OpeningWarp::new(&target, &donor, 4, Some([100.0, 55.0])).unwrap();
+        let upper = warp.map([100.0, 47.0]).unwrap();
+        assert!((upper.at[1] - 53.0).abs() < 0.01, "{upper:?}");
+        assert_eq!(upper.cavity, 0.0);
+        let above_lower_lip = warp.map([100.0, 58.0]).unwrap();
+        assert!(above_lower_lip.cavity > 0.99, "{above_lower_lip:?}");
+        // An edge 2 px below the donor's upper lip: 2 px of upper row, 6 px of lower.
+        let warp = OpeningWarp::new(&target, &donor, 4, Some([100.0, 48.0])).unwrap();
+        let lower = warp.map([100.0, 55.0]).unwrap();
+        assert!((lower.at[1] - 49.0).abs() < 0.01, "{lower:?}");
+        assert_eq!(lower.cavity, 0.0);
+        let gap = warp.map([100.0, 45.0]).unwrap();
+        assert!(
+            gap.cavity > 0.99 && (gap.at[1] - 48.0).abs() < 0.01,
+            "{gap:?}"
+        );
     }
 }

@@ -85,7 +85,7 @@ pub struct Rig {
 pub const ICT_RIG: &[u8] = include_bytes!("../../assets/face/ict_rig.bin");
 
 /// Recorded sha256 of [`ICT_RIG`].
-pub const ICT_RIG_SHA256: &str = "0e8613c434f53cb79f12eeff54973f9a00b663ba72ceec7150522ec22af56e1e";
+pub const ICT_RIG_SHA256: &str = "bf6606ecd1f41a7ddcd907edee9eaaaabc108ba6a267a8d0642d5af0507c748c";
 
 /// Rounds of local relaxation [`Rig::shape`] tries on a folded patch before it scales the
 /// whole combination.

@@ -22,6 +22,9 @@ const MAGIC: &[u8; 8] = b"MSTEETH2";
 /// Centimetres per stored delta unit (i16, 2 µm).
 const QUANTUM: f32 = 2e-4;
 
+/// Half the width of the two upper central incisors on the canonical face, cm.
+const INCISOR_HALF_WIDTH: f32 = 0.4;
+
 /// The shapes that move the lower teeth.
 pub const JAW_SHAPES: [&str; 4] = ["jawOpen", "jawLeft", "jawRight", "jawForward"];
 
@@ -169,6 +172,22 @@ impl Teeth {
         p
     }
 
+    /// The upper central incisors' cutting edge on the midline (model frame, cm): the lowest
+    /// point of the upper row's enamel within [`INCISOR_HALF_WIDTH`] of the midline, at x = 0.
+    /// The upper row is rigid with the head, so this point is too.
+    pub fn upper_edge(&self) -> [f32; 3] {
+        let upper = |i: usize| self.jaw.iter().all(|d| d[i].iter().all(|c| c.abs() < 1e-4));
+        let lowest = self
+            .positions
+            .iter()
+            .enumerate()
+            .filter(|&(i, p)| self.enamel[i] && p[0].abs() < INCISOR_HALF_WIDTH && upper(i))
+            .map(|(_, p)| *p)
+            .min_by(|a, b| a[1].total_cmp(&b[1]))
+            .unwrap_or([0.0; 3]);
+        [0.0, lowest[1], lowest[2]]
+    }
+
     /// The teeth placed in a subject's head: moved with the nose base (the skull's part nearest
     /// the upper teeth, which lips, smiles and jaw never move) from the canonical neutral
     /// `canonical` to the subject's neutral `subject` (468 vertices each) and scaled by the
@@ -263,5 +282,33 @@ mod tests {
         let still = drops.iter().filter(|&&d| d.abs() < 1e-3).count();
         assert!(moved > teeth.positions.len() / 4, "{moved}");
         assert!(still > teeth.positions.len() / 4, "{still}");
+    }
+
+    #[test]
+    fn the_upper_incisor_edge_shows_just_below_the_upper_lip() {
+        let teeth = Teeth::bundled();
+        let face = &crate::face::Template::bundled().mesh.positions;
+        let edge = teeth.upper_edge();
+        // Between the inner lips' midpoints (13 upper, 14 lower) of the slightly parted
+        // canonical mouth, nearer the upper lip, and a few millimetres behind them.
+        assert!(
+            edge[1] < face[13][1] && edge[1] > face[14][1],
+            "edge {edge:?}, lips {:?} {:?}",
+            face[13],
+            face[14]
+        );
+        assert!(face[13][1] - edge[1] < 0.5 * (face[13][1] - face[14][1]));
+        assert!(
+            edge[2] < face[13][2] && edge[2] > face[13][2] - 0.8,
+            "{edge:?}"
+        );
+        // Rigid with the head: the jaw does not move it.
+        let mut w = [0.0f32; 52];
+        w[rig::index("jawOpen").unwrap()] = 1.0;
+        let open = Teeth {
+            positions: teeth.shape(&w),
+            ..teeth.clone()
+        };
+        assert_eq!(open.upper_edge(), edge);
     }
 }
