@@ -70,10 +70,14 @@ impl Job {
                     report.frames
                 );
             }
-            Ok(format!(
+            let mut done = format!(
                 "tracked {} frames, a face in {}",
                 report.frames, report.found
-            ))
+            );
+            if let Some(line) = report.damaged_summary() {
+                done = format!("{done}; {line}");
+            }
+            Ok(done)
         })
     }
 

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use crate::fit::Presence;
 use crate::project::Project;
 
-use super::expression::Expression;
+use super::Expression;
 
 /// What a dataset's file name says about a clip.
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -5,7 +5,6 @@
 
 pub mod cyclegan;
 pub mod dataset;
-pub mod expression;
 pub mod mlp;
 pub mod model;
 pub mod models;
@@ -13,7 +12,7 @@ pub mod posed;
 pub mod prototypes;
 pub mod training;
 
-pub use expression::Expression;
+pub use crate::project::expression::Expression;
 pub use model::{ExpressionModel, ModelError};
 pub use models::{Detection, ModelSet, Route};
 

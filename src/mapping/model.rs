@@ -12,8 +12,8 @@ use sha2::{Digest, Sha256};
 
 use crate::face::rig::{self, ARKIT};
 
+use super::Expression;
 use super::cyclegan::{CycleGan, EpochLosses, Samples, TrainSettings};
-use super::expression::Expression;
 use super::mlp::{Dense, Mlp};
 
 /// The first word of every model file.

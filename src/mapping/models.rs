@@ -4,7 +4,7 @@
 
 use std::sync::OnceLock;
 
-use super::expression::Expression;
+use super::Expression;
 use super::model::{ExpressionModel, ModelError};
 
 /// The bundled models: neutral ↔ each of the six emotions, trained on EMFACS prototypes by

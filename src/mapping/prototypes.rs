@@ -6,7 +6,7 @@
 
 use crate::face::rig::{self, ARKIT};
 
-use super::expression::Expression;
+use super::Expression;
 use super::mlp::Rng;
 
 /// Which side of the face an action unit acts on (FACS `R`/`L` prefixes, the subject's side).

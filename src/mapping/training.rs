@@ -7,8 +7,8 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, bail};
 
+use super::Expression;
 use super::dataset::{self, ClipLabel};
-use super::expression::Expression;
 use super::model::{DataSummary, TrainData};
 use super::prototypes;
 use crate::project::{Project, track_project_with_identity};

@@ -163,6 +163,8 @@ pub(crate) struct Decoder {
     path: std::path::PathBuf,
     eof_sent: bool,
     size: (u32, u32),
+    /// The timestamp of the last frame returned since opening or seeking.
+    last_pts: Option<i64>,
 }
 
 impl Decoder {
@@ -198,6 +200,7 @@ impl Decoder {
             path: path.to_path_buf(),
             eof_sent: false,
             size: (info.video.width, info.video.height),
+            last_pts: None,
         })
     }
 
@@ -215,7 +218,21 @@ impl Decoder {
         let mut decoded = frame::Video::empty();
         loop {
             match self.decoder.receive_frame(&mut decoded) {
-                Ok(()) => return self.finish_frame(decoded).map(Some),
+                // A damaged stream can give a picture twice or out of order: the frames keep
+                // their presentation order, the stray one is dropped.
+                Ok(())
+                    if decoded
+                        .timestamp()
+                        .zip(self.last_pts)
+                        .is_some_and(|(pts, last)| pts <= last) =>
+                {
+                    tracing::debug!("dropped a frame decoded out of order");
+                }
+                Ok(()) => {
+                    let frame = self.finish_frame(decoded)?;
+                    self.last_pts = Some(frame.pts);
+                    return Ok(Some(frame));
+                }
                 Err(ffmpeg::Error::Eof) => return Ok(None),
                 Err(ffmpeg::Error::Other { errno }) if errno == ffmpeg::util::error::EAGAIN => {}
                 Err(e) => return Err(ffmpeg_error(&self.path, e)),
@@ -231,7 +248,7 @@ impl Decoder {
                             Ok(()) => {}
                             // A damaged packet: FFmpeg conceals it and decoding goes on.
                             Err(ffmpeg::Error::InvalidData) => {
-                                tracing::warn!("skipped a damaged video packet");
+                                tracing::debug!("skipped a damaged video packet");
                             }
                             Err(e) => return Err(ffmpeg_error(&self.path, e)),
                         }
@@ -325,6 +342,7 @@ impl Decoder {
         }
         self.decoder.flush();
         self.eof_sent = false;
+        self.last_pts = None;
         Ok(())
     }
 }

@@ -55,9 +55,27 @@ impl OutputFile {
         }
         remove_stale_partials(&parent);
         let temp_name = format!(".{}{PARTIAL}{}", name.to_string_lossy(), std::process::id());
+        let temp_path = parent.join(temp_name);
+        // The folder must take a file now, not after the work: probe with the partial file.
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&temp_path)
+        {
+            Ok(_) => {
+                let _ = std::fs::remove_file(&temp_path);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+            Err(e) => {
+                return Err(err(format!(
+                    "the folder '{}' does not take new files ({e})",
+                    parent.display()
+                )));
+            }
+        }
         Ok(OutputFile {
             final_path: path.to_path_buf(),
-            temp_path: parent.join(temp_name),
+            temp_path,
             committed: false,
         })
     }

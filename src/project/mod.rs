@@ -3,6 +3,7 @@
 //! user's expression segments. Bulky per-frame landmarks live in a binary sidecar
 //! ([`landmarks`]). The format is described in `docs/PROJECT_FORMAT.md`.
 
+pub mod expression;
 pub mod fingerprint;
 pub mod landmarks;
 pub mod readback;
@@ -40,6 +41,16 @@ pub enum ProjectError {
     ReadOnly {
         /// The file.
         path: PathBuf,
+    },
+    /// The project's timeline breaks the rules of [`check_segments`].
+    #[error(
+        "{path}: the timeline has problems: {problems}; fix them in the file or with `moodshift segment set` / `segment remove`"
+    )]
+    Timeline {
+        /// The file.
+        path: PathBuf,
+        /// Every problem, with its segment's number.
+        problems: String,
     },
     /// The file is not a valid project.
     #[error("{path}: not a valid moodshift project: {reason}")]
@@ -220,9 +231,20 @@ impl Segment {
 }
 
 /// Checks a timeline: every segment non-empty, inside the video's `frames`, with intensity in
-/// [0, 1] (NaN is not) and eases that fit, and no two overlapping. The message names every
+/// [0, 1] (NaN is not), known target and source expressions and eases that fit, and no two
+/// overlapping. The message names every
 /// problem at once (joined by `; `), each with its segment (numbered from 1 as stored).
 pub fn check_segments(segments: &[Segment], frames: usize) -> Result<(), String> {
+    let problems = timeline_problems(segments, frames);
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(problems.join("; "))
+    }
+}
+
+/// Every problem [`check_segments`] finds, one sentence each.
+pub fn timeline_problems(segments: &[Segment], frames: usize) -> Vec<String> {
     let mut order: Vec<usize> = (0..segments.len()).collect();
     order.sort_by_key(|&i| (segments[i].start, segments[i].end));
     let mut problems = Vec::new();
@@ -240,6 +262,17 @@ pub fn check_segments(segments: &[Segment], frames: usize) -> Result<(), String>
         }
         if !(0.0..=1.0).contains(&s.intensity) {
             problems.push(format!("{name}: intensity {} is outside 0–1", s.intensity));
+        }
+        if let Err(e) = s.expression.parse::<expression::Expression>() {
+            problems.push(format!("{name}: {e}"));
+        }
+        if let Some(Err(e)) = s
+            .source
+            .as_deref()
+            .filter(|&f| f != "auto")
+            .map(str::parse::<expression::Expression>)
+        {
+            problems.push(format!("{name}: source {e}"));
         }
         if s.ease_in + s.ease_out > s.end - s.start {
             problems.push(format!(
@@ -264,11 +297,7 @@ pub fn check_segments(segments: &[Segment], frames: usize) -> Result<(), String>
             ));
         }
     }
-    if problems.is_empty() {
-        Ok(())
-    } else {
-        Err(problems.join("; "))
-    }
+    problems
 }
 
 /// Settings of the expression transformation (Eq. 6), as stored with the project.
@@ -408,8 +437,27 @@ impl Project {
     }
 
     /// Loads a project; unknown or newer schemas and malformed files give a clear error (with
-    /// the line and column of the problem).
+    /// the line and column of the problem), and so does a timeline that breaks the rules of
+    /// [`check_segments`] (every problem at once).
     pub fn load(path: &Path) -> Result<Self, ProjectError> {
+        let project = Self::parse(path)?;
+        check_segments(&project.segments, project.video.frames).map_err(|problems| {
+            ProjectError::Timeline {
+                path: path.to_path_buf(),
+                problems,
+            }
+        })?;
+        Ok(project)
+    }
+
+    /// [`Project::load`] that keeps a timeline whatever its problems, for the commands that
+    /// mend it (`moodshift segment set` / `remove`, which check it again before saving).
+    pub fn load_to_mend(path: &Path) -> Result<Self, ProjectError> {
+        Self::parse(path)
+    }
+
+    /// The project in the file, its timeline unchecked.
+    fn parse(path: &Path) -> Result<Self, ProjectError> {
         let bytes = std::fs::read(path).map_err(|source| ProjectError::Io {
             path: path.to_path_buf(),
             source,
@@ -542,7 +590,7 @@ impl Project {
             .prefix(".moodshift-project-")
             .suffix(".partial")
             .tempfile_in(dir)
-            .map_err(io)?;
+            .map_err(|e| io(without_temp_path(e)))?;
         let text = self.to_ron().map_err(|e| ProjectError::Malformed {
             path: path.to_path_buf(),
             reason: format!("cannot be written: {e}"),
@@ -577,6 +625,20 @@ impl Project {
         }
         self.source.fingerprint.check(&video)?;
         Ok(video)
+    }
+}
+
+/// The OS error under the temporary-file crate's "… at path …" wrapper, which names our
+/// temporary file rather than the user's project.
+fn without_temp_path(e: std::io::Error) -> std::io::Error {
+    let code = e
+        .get_ref()
+        .and_then(|inner| inner.source())
+        .and_then(|s| s.downcast_ref::<std::io::Error>())
+        .and_then(std::io::Error::raw_os_error);
+    match (e.raw_os_error(), code) {
+        (None, Some(code)) => std::io::Error::from_raw_os_error(code),
+        _ => e,
     }
 }
 

@@ -24,6 +24,39 @@ pub struct TrackReport {
     pub mean_error: Option<(f64, f64)>,
     /// Wall time of the fit, milliseconds per frame.
     pub fit_ms_per_frame: f64,
+    /// Frames of this run the decoder could not give (a damaged stream), with their times in
+    /// seconds: tracked as no face, so the export passes them through unedited.
+    pub damaged: Vec<(usize, f64)>,
+}
+
+impl TrackReport {
+    /// One line on the damaged frames, if any: how many, the first few with their times.
+    pub fn damaged_summary(&self) -> Option<String> {
+        const SHOWN: usize = 5;
+        if self.damaged.is_empty() {
+            return None;
+        }
+        let mut listed: Vec<String> = self
+            .damaged
+            .iter()
+            .take(SHOWN)
+            .map(|(i, t)| format!("{i} ({t:.2} s)"))
+            .collect();
+        if self.damaged.len() > SHOWN {
+            listed.push(format!("and {} more", self.damaged.len() - SHOWN));
+        }
+        let n = self.damaged.len();
+        Some(format!(
+            "{n} frame{} could not be decoded (the video stream is damaged there): {}; {} \
+             tracked as no face, and an export, which cannot decode {} either, leaves {} out \
+             (players show the frame before)",
+            if n == 1 { "" } else { "s" },
+            listed.join(", "),
+            if n == 1 { "it is" } else { "they are" },
+            if n == 1 { "it" } else { "them" },
+            if n == 1 { "it" } else { "them" },
+        ))
+    }
 }
 
 /// Tracks the project's video (continuing an interrupted run from its sidecar), fits the clip
@@ -74,6 +107,7 @@ pub fn track_project_with_identity(
     let mut frames = opened.frames;
     let mut writer = opened.writer;
     let resumed_at = frames.len();
+    let mut damaged = Vec::new();
     if frames.len() < total {
         let last = frames
             .iter()
@@ -113,7 +147,12 @@ pub fn track_project_with_identity(
         if let Some(e) = failure {
             return Err(e);
         }
-        result?;
+        let pass = result?;
+        damaged = pass
+            .damaged
+            .iter()
+            .map(|&i| (i, pass.info.frame_time(i).unwrap_or(0.0)))
+            .collect();
     }
     let found = frames.iter().filter(|f| f.is_some()).count();
     let start = Instant::now();
@@ -149,5 +188,6 @@ pub fn track_project_with_identity(
         found,
         mean_error,
         fit_ms_per_frame,
+        damaged,
     })
 }

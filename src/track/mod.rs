@@ -2,8 +2,9 @@
 //! tract, frame to frame (paper §3, first step).
 //!
 //! Per frame the tracker crops the face ROI predicted from the previous frame's landmarks, runs the
-//! mesh model, and keeps the face while its presence score stays ≥ 0.5; otherwise (and on the
-//! first frame) it runs the detector on the same frame and starts again from the detection.
+//! mesh model, and keeps the face while its presence score stays ≥ 0.5 and the face is large
+//! enough to be one ([`MIN_EYE_SPAN_PX`]); otherwise (and on the first frame) it runs the
+//! detector on the same frame and starts again from the detection.
 
 mod detect;
 mod mesh;
@@ -18,6 +19,20 @@ pub use models::{ASSETS, asset_sha256};
 pub use warp::Border;
 
 use models::{Model, Models};
+
+/// The least distance between the outer eye corners, in pixels, of a face the tracker keeps.
+/// The mesh model finds "faces" of 5–8 px in noise-like pictures (a 64×64 test pattern: 351 of
+/// 600 frames); a real face that small (about 25 px wide) has too few pixels to track or edit.
+pub const MIN_EYE_SPAN_PX: f32 = 10.0;
+
+/// Whether the landmarks are those of a face large enough to be one.
+fn large_enough(points: &[[f32; 3]]) -> bool {
+    let (a, b) = crate::face::topology::OUTER_EYE_CORNERS;
+    match (points.get(a), points.get(b)) {
+        (Some(p), Some(q)) => (p[0] - q[0]).hypot(p[1] - q[1]) >= MIN_EYE_SPAN_PX,
+        _ => false,
+    }
+}
 
 /// A rotated rectangle in image pixels; rotation in radians, positive = clockwise on screen.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -138,6 +153,8 @@ pub struct VideoTrack {
     pub info: crate::media::MediaInfo,
     /// Frame `n`'s landmarks, `None` where the face is not in the frame.
     pub frames: Vec<Option<FaceLandmarks>>,
+    /// Frames the decoder could not give (a damaged stream), tracked as no face.
+    pub damaged: Vec<usize>,
 }
 
 impl VideoTrack {
@@ -169,7 +186,7 @@ pub fn track_video(
     cancel: &std::sync::atomic::AtomicBool,
 ) -> Result<VideoTrack, TrackError> {
     let mut out: Vec<Option<FaceLandmarks>> = Vec::new();
-    let info = track_frames(
+    let pass = track_frames(
         path,
         settings,
         &Resume::default(),
@@ -183,8 +200,12 @@ pub fn track_video(
         progress,
         cancel,
     )?;
-    out.resize(info.frame_count().max(out.len()), None);
-    Ok(VideoTrack { info, frames: out })
+    out.resize(pass.info.frame_count().max(out.len()), None);
+    Ok(VideoTrack {
+        info: pass.info,
+        frames: out,
+        damaged: pass.damaged,
+    })
 }
 
 /// Where a tracking pass starts: the first frame to track and the tracker's memory of the
@@ -198,9 +219,20 @@ pub struct Resume {
     pub last_seen: Option<(Vec<[f32; 3]>, bool)>,
 }
 
+/// What a tracking pass went through.
+#[derive(Clone, Debug)]
+pub struct TrackPass {
+    /// The probed video.
+    pub info: crate::media::MediaInfo,
+    /// Frames the decoder could not give (a damaged stream: a packet it had to drop), handed
+    /// to `on_frame` as no face so that the frame numbers stay those of the video.
+    pub damaged: Vec<usize>,
+}
+
 /// Tracks the face from `resume.frame` to the end, handing each frame's landmarks (coded-frame
-/// pixels) to `on_frame` in order; returns the probed video. `progress` gets (frames done,
-/// total); setting `cancel` stops the pass with [`crate::media::MediaError::Cancelled`].
+/// pixels) to `on_frame` in order, every frame number once (one the decoder could not give as
+/// no face, listed in the pass's `damaged`); returns the probed video. `progress` gets (frames
+/// done, total); setting `cancel` stops the pass with [`crate::media::MediaError::Cancelled`].
 pub fn track_frames(
     path: &std::path::Path,
     settings: TrackerSettings,
@@ -208,7 +240,7 @@ pub fn track_frames(
     on_frame: &mut dyn FnMut(usize, Option<FaceLandmarks>) -> Result<(), TrackError>,
     progress: &dyn Fn(usize, usize),
     cancel: &std::sync::atomic::AtomicBool,
-) -> Result<crate::media::MediaInfo, TrackError> {
+) -> Result<TrackPass, TrackError> {
     use std::sync::atomic::Ordering;
     let frames = crate::media::Frames::open(path)?;
     let info = frames.info().clone();
@@ -229,6 +261,8 @@ pub fn track_frames(
             }
         });
         let mut result = Ok(());
+        let mut next = resume.frame;
+        let mut damaged = Vec::new();
         for frame in rx.iter() {
             if cancel.load(Ordering::Relaxed) {
                 result = Err(TrackError::Media(crate::media::MediaError::Cancelled));
@@ -241,9 +275,18 @@ pub fn track_frames(
                     break;
                 }
             };
-            if frame.index < resume.frame {
+            if frame.index < next {
+                if frame.index >= resume.frame {
+                    tracing::debug!("frame {} decoded twice; the second is ignored", frame.index);
+                }
                 continue;
             }
+            // Frames the decoder skipped (damaged packets) are no face.
+            if let Err(e) = skip_damaged(next..frame.index, &mut damaged, on_frame) {
+                result = Err(e);
+                break;
+            }
+            next = frame.index + 1;
             let upright = turn.upright(&frame.image);
             let face = match tracker.track(upright.as_ref().unwrap_or(&frame.image)) {
                 Ok(face) => {
@@ -262,8 +305,26 @@ pub fn track_frames(
         }
         drop(rx);
         let _ = decode.join();
-        result.map(|()| info)
+        // The end of the stream short of the frame count: the last frames were damaged.
+        if result.is_ok() && next < total && !cancel.load(Ordering::Relaxed) {
+            result = skip_damaged(next..total, &mut damaged, on_frame);
+        }
+        result.map(|()| TrackPass { info, damaged })
     })
+}
+
+/// Hands the frames of `missing` to `on_frame` as no face and lists them in `damaged`.
+fn skip_damaged(
+    missing: std::ops::Range<usize>,
+    damaged: &mut Vec<usize>,
+    on_frame: &mut dyn FnMut(usize, Option<FaceLandmarks>) -> Result<(), TrackError>,
+) -> Result<(), TrackError> {
+    for index in missing {
+        tracing::debug!("frame {index} could not be decoded; tracked as no face");
+        on_frame(index, None)?;
+        damaged.push(index);
+    }
+    Ok(())
 }
 
 /// Follows one face through a video, frame by frame.
@@ -348,7 +409,7 @@ impl FaceTracker {
     pub fn track(&mut self, image: &RgbImage) -> Result<Option<FaceLandmarks>, TrackError> {
         if let Some(roi) = self.next_roi {
             let face = self.landmarks_in(image, &roi)?;
-            if face.presence >= self.settings.min_presence {
+            if face.presence >= self.settings.min_presence && large_enough(&face.points) {
                 return Ok(Some(self.follow(face)));
             }
         }
@@ -360,7 +421,7 @@ impl FaceTracker {
         };
         let roi = roi_from_detection(&det);
         let mut face = self.landmarks_in(image, &roi)?;
-        if face.presence < self.settings.min_presence {
+        if face.presence < self.settings.min_presence || !large_enough(&face.points) {
             return Ok(None);
         }
         face.detected = true;

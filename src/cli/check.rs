@@ -9,11 +9,11 @@ use moodshift::export::readback::{SpanCheck, VideoReading, check, report};
 use moodshift::face::blendshapes::BlendshapeNet;
 use moodshift::project::Project;
 
-use crate::{cancel_flag, progress_bar};
+use super::progress::{cancel_flag, progress_bar};
 
 /// Reads both videos and compares them; `project` (default: OUT's or IN's `.ron` beside it when
 /// one exists) gives the segments and what they asked for.
-pub fn run_check(
+pub(super) fn run_check(
     output: &Path,
     input: &Path,
     project: Option<&Path>,
@@ -36,7 +36,7 @@ pub fn run_check(
 }
 
 /// Tracks and reads `input` and `output`, and compares them over `project`'s segments.
-pub fn read_and_check(
+pub(super) fn read_and_check(
     output: &Path,
     input: &Path,
     project: Option<&Project>,

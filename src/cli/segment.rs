@@ -7,7 +7,7 @@ use clap::{Args, Subcommand};
 
 use moodshift::export::curves::timecode;
 use moodshift::mapping::Expression;
-use moodshift::project::{Project, Segment, check_segments};
+use moodshift::project::{Project, Segment, timeline_problems};
 use moodshift::transform::timeline::{parse_duration, parse_time};
 
 /// What to do to the timeline.
@@ -138,12 +138,31 @@ fn describe(project: &Project, n: usize, s: &Segment) -> String {
 }
 
 /// Checks the edited timeline and saves the project (atomically), dropping a cached
-/// transformation made for the old one.
-fn save(project: &mut Project, path: &Path) -> anyhow::Result<()> {
-    check_segments(&project.segments, project.video.frames).map_err(anyhow::Error::msg)?;
+/// transformation made for the old one. A timeline that had `before` problems when loaded
+/// (a hand-edited file) may be saved with fewer, one mend at a time; the rest are printed.
+fn save(project: &mut Project, path: &Path, before: usize) -> anyhow::Result<()> {
+    let problems = timeline_problems(&project.segments, project.video.frames);
+    if !problems.is_empty() && problems.len() >= before {
+        bail!("{}", problems.join("; "));
+    }
     project.transformed = None;
     project.save(path)?;
+    if !problems.is_empty() {
+        eprintln!(
+            "warning: {} problem{} left in the timeline: {}",
+            problems.len(),
+            if problems.len() == 1 { "" } else { "s" },
+            problems.join("; ")
+        );
+    }
     Ok(())
+}
+
+/// The project at `path` with its timeline as stored, and how many problems it has.
+fn load_to_mend(path: &Path) -> anyhow::Result<(Project, usize)> {
+    let project = Project::load_to_mend(path)?;
+    let before = timeline_problems(&project.segments, project.video.frames).len();
+    Ok((project, before))
 }
 
 fn index(project: &Project, number: usize) -> anyhow::Result<usize> {
@@ -157,7 +176,7 @@ fn index(project: &Project, number: usize) -> anyhow::Result<usize> {
 }
 
 /// Runs one segment command.
-pub fn run(action: SegmentAction) -> anyhow::Result<()> {
+pub(super) fn run(action: SegmentAction) -> anyhow::Result<()> {
     match action {
         SegmentAction::Add {
             project: path,
@@ -181,7 +200,7 @@ pub fn run(action: SegmentAction) -> anyhow::Result<()> {
             apply(&shape, &mut segment, fps)?;
             project.segments.push(segment.clone());
             project.segments.sort_by_key(|s| (s.start, s.end));
-            save(&mut project, &path).context("segment not added")?;
+            save(&mut project, &path, 0).context("segment not added")?;
             let n = project
                 .segments
                 .iter()
@@ -202,10 +221,10 @@ pub fn run(action: SegmentAction) -> anyhow::Result<()> {
             project: path,
             number,
         } => {
-            let mut project = Project::load(&path)?;
+            let (mut project, before) = load_to_mend(&path)?;
             let i = index(&project, number)?;
             let removed = project.segments.remove(i);
-            save(&mut project, &path)?;
+            save(&mut project, &path, before).context("segment not removed")?;
             println!("removed {}", describe(&project, number, &removed));
         }
         SegmentAction::Set {
@@ -216,7 +235,7 @@ pub fn run(action: SegmentAction) -> anyhow::Result<()> {
             to,
             shape,
         } => {
-            let mut project = Project::load(&path)?;
+            let (mut project, before) = load_to_mend(&path)?;
             let i = index(&project, number)?;
             let fps = fps(&project);
             let times = project.video.frame_times.clone();
@@ -232,7 +251,7 @@ pub fn run(action: SegmentAction) -> anyhow::Result<()> {
             }
             apply(&shape, segment, fps)?;
             let changed = segment.clone();
-            save(&mut project, &path).context("segment not changed")?;
+            save(&mut project, &path, before).context("segment not changed")?;
             println!("set {}", describe(&project, number, &changed));
         }
     }

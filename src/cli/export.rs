@@ -15,7 +15,8 @@ use moodshift::project::{Project, Segment};
 use moodshift::track::TrackerSettings;
 use moodshift::transform::timeline::{parse_duration, parse_time};
 
-use crate::{EncodeArgs, cancel_flag, frame_progress, progress_bar};
+use super::EncodeArgs;
+use super::progress::{cancel_flag, frame_progress, progress_bar};
 
 /// The checks of an export's output and encoder settings, made before any work (tracking, the
 /// project's cache): the output's name, folder and container, not an input, not an existing file
@@ -35,7 +36,7 @@ fn check_output(output: &Path, inputs: &[&Path], encode: &EncodeArgs) -> anyhow:
 /// `moodshift export PROJECT -o OUT`; with `calibrate`, each segment's strength calibrated on
 /// this face first (cached in the project); with `check`, the read-back of the output against
 /// the source at the end (`moodshift check`).
-pub fn run_export(
+pub(super) fn run_export(
     project: &Path,
     output: &Path,
     appearance: AppearanceKind,
@@ -116,7 +117,7 @@ pub fn run_export(
     if check {
         let mut loaded = Project::load(project)?;
         let source = loaded.source_path(project);
-        let spans = crate::check_cmd::read_and_check(output, &source, Some(&loaded))?;
+        let spans = super::check::read_and_check(output, &source, Some(&loaded))?;
         print!(
             "read back (MediaPipe's blendshape network, output over input):\n{}",
             moodshift::export::readback::report(&spans)
@@ -136,7 +137,7 @@ pub fn run_export(
 
 /// `moodshift transform IN --to E -o OUT`: project beside OUT, track, one segment, export.
 #[allow(clippy::too_many_arguments)]
-pub fn run_transform_video(
+pub(super) fn run_transform_video(
     input: &Path,
     to: Expression,
     from: &str,
@@ -206,7 +207,7 @@ pub fn run_transform_video(
     moodshift::project::check_segments(&project.segments, project.video.frames)
         .map_err(anyhow::Error::msg)?;
     project.save(&project_path)?;
-    crate::run_track(&project_path)?;
+    super::project::run_track(&project_path)?;
     if Project::load(&project_path)?.performance.is_none() {
         bail!(
             "no face was found in {}; nothing to transform (the project {} is kept)",
@@ -228,7 +229,7 @@ pub fn run_transform_video(
 }
 
 /// `moodshift preview PROJECT --frame N -o PNG`: source | result | result with the target mesh.
-pub fn run_preview(
+pub(super) fn run_preview(
     project_path: &Path,
     frame: usize,
     output: &Path,
@@ -311,7 +312,7 @@ fn contact_sheet(
 
 /// `moodshift demo`: the bundled talking clip made happy, with its curves, a contact sheet and
 /// one re-rendered frame.
-pub fn run_demo(output: &Path) -> anyhow::Result<()> {
+pub(super) fn run_demo(output: &Path) -> anyhow::Result<()> {
     let sample = moodshift::samples::carphone();
     if !sample.exists() {
         bail!(
@@ -325,7 +326,7 @@ pub fn run_demo(output: &Path) -> anyhow::Result<()> {
     let project = output.with_extension("ron");
     let mut p = Project::new(&sample, &project, TrackerSettings::default())?;
     p.save(&project)?;
-    crate::run_track(&project)?;
+    super::project::run_track(&project)?;
     p = Project::load(&project)?;
     let frames = p.video.frames;
     p.segments
@@ -345,14 +346,14 @@ pub fn run_demo(output: &Path) -> anyhow::Result<()> {
         true,
         true,
     )?;
-    crate::run_curves(
+    super::mapping::run_curves(
         &project,
         &output.with_extension("livelink.csv"),
         moodshift::export::curves::CurveFormat::Livelink,
         None,
         true,
     )?;
-    crate::run_curves(
+    super::mapping::run_curves(
         &project,
         &output.with_extension("happy.livelink.csv"),
         moodshift::export::curves::CurveFormat::Livelink,
@@ -375,7 +376,7 @@ pub fn run_demo(output: &Path) -> anyhow::Result<()> {
         sheet_path.display()
     );
     let settings = AppearanceSettings::default();
-    crate::run_render(
+    super::render::run_render(
         &project,
         60.min(frames.saturating_sub(1)),
         &output.with_extension("render.png"),
