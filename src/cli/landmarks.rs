@@ -8,7 +8,7 @@ use moodshift::track::overlay::Overlay;
 use moodshift::track::{MeshModel, TrackerSettings, track_video};
 
 use super::EncodeArgs;
-use super::progress::{cancel_flag, progress_bar};
+use super::progress::{cancel_flag, count_progress, progress_bar};
 
 pub(super) fn run_landmarks(
     input: &Path,
@@ -27,15 +27,7 @@ pub(super) fn run_landmarks(
         face_index: face,
         ..TrackerSettings::default()
     };
-    let track = track_video(
-        input,
-        settings,
-        &|done, total| {
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
-        },
-        &cancel,
-    );
+    let track = track_video(input, settings, &count_progress(&bar), &cancel);
     bar.finish_and_clear();
     let track = track?;
     let bar = progress_bar("drawing");

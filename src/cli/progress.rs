@@ -19,6 +19,14 @@ pub(super) fn progress_bar(what: &str) -> ProgressBar {
     bar
 }
 
+/// Moves `bar` along with a pass's (frames done, frames total).
+pub(super) fn count_progress(bar: &ProgressBar) -> impl Fn(usize, usize) + Sync + '_ {
+    move |done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    }
+}
+
 /// Moves `bar` along with an export's progress.
 pub(super) fn frame_progress(bar: &ProgressBar) -> impl Fn(Progress) + Sync + '_ {
     move |p: Progress| {

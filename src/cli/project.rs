@@ -6,7 +6,7 @@ use moodshift::media::MediaError;
 use moodshift::project::{Project, ProjectError};
 use moodshift::track::{MeshModel, TrackError, TrackerSettings};
 
-use super::progress::{cancel_flag, progress_bar};
+use super::progress::{cancel_flag, count_progress, progress_bar};
 
 pub(super) fn run_new(
     input: &Path,
@@ -46,10 +46,7 @@ pub(super) fn run_track_with(project: &Path, identity_from: Option<&Path>) -> an
     let result = moodshift::project::track_project_with_identity(
         project,
         identity_from,
-        &|done, total| {
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
-        },
+        &count_progress(&bar),
         &cancel,
     );
     bar.finish_and_clear();

@@ -28,7 +28,7 @@ use mouth::{
     INNER_CORNER, MouthBank, MouthDonor, MouthShape, inner_lip_loop, inside, lip_colour, mix,
     outer_lip_loop, polygon_area,
 };
-use opening::{FULL_GAP_PX, OpeningWarp};
+use opening::OpeningWarp;
 use pyramid::{Plane, blend};
 
 /// Where the re-rendered face's colours come from.
@@ -295,18 +295,13 @@ impl FaceCompositor {
             // lips meet), and the least of it.
             let column_ratio =
                 |q: [f32; 2]| own_warp.as_ref().map_or(Some(0.0), |w| w.column_ratio(q));
-            // The least of it over the columns, and the widest gap (pixels) the source's rows
-            // leave in the target's opening.
-            let (least, widest_gap) = (lo[0].floor() as i64..=hi[0].ceil() as i64)
+            let least = (lo[0].floor() as i64..=hi[0].ceil() as i64)
                 .filter_map(|x| {
                     let x = x as f32 + 0.5;
                     let (top, bottom) = column_span(&mouth_dst, x)?;
-                    let ratio = column_ratio([x, 0.5 * (top + bottom)])?;
-                    Some((ratio, (bottom - top) * (1.0 - ratio)))
+                    column_ratio([x, 0.5 * (top + bottom)])
                 })
-                .fold((f32::MAX, 0.0f32), |(r, g), (ratio, gap)| {
-                    (r.min(ratio), g.max(gap))
-                });
+                .fold(f32::MAX, f32::min);
             let target_mouth = MouthShape::of_vertices(&target_shape, pose);
             let retrieval = (least < OWN_INTERIOR)
                 .then(|| self.mouths.retrieve(&target_mouth))
@@ -338,10 +333,7 @@ impl FaceCompositor {
                     (1.0 - trust) * (1.0 - own_vs_synth),
                 )
             };
-            // The synthesised teeth are rendered where they are shown, and where the source's
-            // rows leave a gap in the target's opening wide enough to show what is between
-            // them (the lower teeth the jaw brings into view, the tongue, the dark).
-            let teeth = (shares(least).2 > 0.0 || widest_gap > FULL_GAP_PX).then(|| {
+            let teeth = (shares(least).2 > 0.0).then(|| {
                 let lip_depth = lips_depth(&dst.depth, &inner_lip_loop());
                 self.interior
                     .render(target, pose, &self.camera, (fw, fh), lip_depth)
@@ -375,18 +367,13 @@ impl FaceCompositor {
                         column.map_or(0.5, |(top, bottom)| (q[1] - top) / (bottom - top).max(1e-3));
                     let mut c = [0.0f32; 3];
                     if own > 0.0 {
-                        let gap = |t: f32| match &teeth {
-                            Some(teeth) => {
-                                teeth.colour(x as u32, y as u32, t, lips, &self.lighting)
-                            }
-                            None => cavity(t, lips),
-                        };
                         let s = match own_warp.as_ref().and_then(|w| w.map(q)) {
-                            Some(m) if m.cavity > 0.0 => {
-                                mix(bilinear(frame, m.at[0], m.at[1]), gap(m.down), m.cavity)
-                            }
-                            Some(m) => bilinear(frame, m.at[0], m.at[1]),
-                            None => gap(down),
+                            Some(m) => mix(
+                                bilinear(frame, m.at[0], m.at[1]),
+                                cavity(m.down, lips),
+                                m.cavity,
+                            ),
+                            None => cavity(down, lips),
                         };
                         c = s.map(|v| v * own);
                     }

@@ -88,10 +88,7 @@ const FEATHER: f32 = 0.2;
 
 /// Gaps (target pixels) between the rows below which no cavity shows, and from which it shows
 /// in full.
-const GAP_PX: [f32; 2] = [0.5, FULL_GAP_PX];
-
-/// A gap between the rows (target pixels) from which the cavity shows in full.
-pub const FULL_GAP_PX: f32 = 2.5;
+const GAP_PX: [f32; 2] = [0.5, 2.5];
 
 fn smoothstep(a: f32, b: f32, x: f32) -> f32 {
     let t = ((x - a) / (b - a)).clamp(0.0, 1.0);

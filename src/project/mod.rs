@@ -517,49 +517,67 @@ impl Project {
     /// The RON text of the project: structure indented, each list of numbers on one line and
     /// each frame of the performance on a line of its own.
     pub fn to_ron(&self) -> Result<String, ron::Error> {
-        let mut outline = self.clone();
-        let frames = outline
-            .performance
-            .as_mut()
-            .map(|p| std::mem::take(&mut p.frames))
-            .unwrap_or_default();
-        let transformed = outline
-            .transformed
-            .as_mut()
-            .map(|t| std::mem::take(&mut t.frames))
-            .unwrap_or_default();
-        let config = ron::ser::PrettyConfig::new().depth_limit(2);
-        let mut body = ron::ser::to_string_pretty(&outline, config)?;
-        // Each frame on a line of its own; the performance's frames come first in the text.
-        let rows = |items: Vec<String>| {
-            let mut text = String::from("frames: [\n");
-            for item in items {
-                text.push_str("            ");
-                text.push_str(&item);
-                text.push_str(",\n");
-            }
-            text.push_str("        ]");
-            text
+        // The outline without the per-frame lists (a long clip's frames are most of the
+        // project: they are written row by row into the one text, never copied whole).
+        let outline = Project {
+            performance: self.performance.as_ref().map(|p| Performance {
+                camera: p.camera,
+                identity: p.identity.clone(),
+                identity_from: p.identity_from.clone(),
+                mean_error_px: p.mean_error_px,
+                mean_error_iod: p.mean_error_iod,
+                frames: Vec::new(),
+            }),
+            transformed: self.transformed.as_ref().map(|t| TransformedCurves {
+                fingerprint: t.fingerprint.clone(),
+                sources: t.sources.clone(),
+                frames: Vec::new(),
+            }),
+            schema: self.schema,
+            source: self.source.clone(),
+            video: self.video.clone(),
+            tracking: self.tracking,
+            appearance: self.appearance.clone(),
+            segments: self.segments.clone(),
+            mapping_models: self.mapping_models.clone(),
+            transform: self.transform.clone(),
+            readback: self.readback.clone(),
+            strength: self.strength.clone(),
         };
-        if self.performance.is_some() {
-            let items = frames
-                .iter()
-                .map(ron::ser::to_string)
-                .collect::<Result<Vec<_>, _>>()?;
-            body = body.replacen("frames: []", &rows(items), 1);
-        }
-        if self.transformed.is_some() {
-            let items = transformed
-                .iter()
-                .map(ron::ser::to_string)
-                .collect::<Result<Vec<_>, _>>()?;
-            if let Some(at) = body.rfind("frames: []") {
-                body.replace_range(at..at + "frames: []".len(), &rows(items));
+        let config = ron::ser::PrettyConfig::new().depth_limit(2);
+        let body = ron::ser::to_string_pretty(&outline, config)?;
+        // Each frame on a line of its own; the performance's frames come first in the text.
+        fn rows<T: Serialize>(out: &mut String, items: &[T]) -> Result<(), ron::Error> {
+            out.push_str("frames: [\n");
+            for item in items {
+                out.push_str("            ");
+                out.push_str(&ron::ser::to_string(item)?);
+                out.push_str(",\n");
             }
+            out.push_str("        ]");
+            Ok(())
         }
-        Ok(format!(
-            "// moodshift project (schema {SCHEMA}); format: docs/PROJECT_FORMAT.md\n{body}\n"
-        ))
+        const EMPTY: &str = "frames: []";
+        let mut text =
+            format!("// moodshift project (schema {SCHEMA}); format: docs/PROJECT_FORMAT.md\n");
+        let mut rest = body.as_str();
+        if let Some(p) = &self.performance
+            && let Some(at) = rest.find(EMPTY)
+        {
+            text.push_str(&rest[..at]);
+            rows(&mut text, &p.frames)?;
+            rest = &rest[at + EMPTY.len()..];
+        }
+        if let Some(t) = &self.transformed
+            && let Some(at) = rest.rfind(EMPTY)
+        {
+            text.push_str(&rest[..at]);
+            rows(&mut text, &t.frames)?;
+            rest = &rest[at + EMPTY.len()..];
+        }
+        text.push_str(rest);
+        text.push('\n');
+        Ok(text)
     }
 
     /// Saves atomically: writes a temporary file beside `path`, flushes it, keeps the previous
