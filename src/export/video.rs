@@ -217,7 +217,8 @@ pub fn export_project(
         project.strength.clear();
     }
     let mut transformed_now = crate::transform::ensure_transformed(&mut project, models)?;
-    let mut renderer = ProjectRenderer::open(project_path, &AppearanceSettings::default())?;
+    let mut renderer =
+        ProjectRenderer::new(&project, project_path, &AppearanceSettings::default())?;
     let perf = project
         .performance
         .as_ref()
