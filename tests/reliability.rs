@@ -79,12 +79,9 @@ fn damaged_clip(dir: &Path) -> (PathBuf, PathBuf) {
         .max_by_key(|p| p.1)
         .expect("the clip has P-frames");
     let mut bytes = std::fs::read(&clean).unwrap();
-    let mut x = 0x2545_f491_4f6c_dd1du64;
+    let mut noise = Noise(0x2545_f491_4f6c_dd1d);
     for b in &mut bytes[pos as usize + 4..pos as usize + size] {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        *b = x as u8;
+        *b = noise.next() as u8;
     }
     let damaged = dir.join("damaged.mp4");
     std::fs::write(&damaged, bytes).unwrap();
