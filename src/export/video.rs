@@ -13,7 +13,7 @@ use crate::composite::mouth::{MouthBank, MouthShape, choose_donors};
 use crate::composite::{Composite, FaceAppearance, FaceCompositor};
 use crate::face::Template;
 use crate::face::rig::Rig;
-use crate::fit::{Pose, Presence};
+use crate::fit::{FrameFit, Pose, Presence};
 use crate::mapping::ModelSet;
 use crate::media::pipeline::{Edit, FrameProcessor, Progress, TranscodeOptions, TranscodeReport};
 use crate::media::{EncodeSettings, VideoFrame, transcode};
@@ -29,25 +29,21 @@ pub enum AppearanceKind {
     Albedo,
 }
 
-struct FrameEdit {
-    pose: Pose,
-    source: Vec<f32>,
-    target: Vec<f32>,
-    irises: Option<[[f32; 3]; 2]>,
-}
-
-/// The per-frame work of an expression export, prepared before the export starts.
-pub struct ExpressionEdit {
+/// The per-frame work of an expression export: the project's tracked and transformed curves
+/// (borrowed, so a long clip costs a byte a frame here) and which frames change.
+pub struct ExpressionEdit<'p> {
     compositor: FaceCompositor,
-    frames: Vec<Option<FrameEdit>>,
+    tracked: &'p [FrameFit],
+    targets: &'p [Vec<f32>],
+    edited: Vec<bool>,
 }
 
-impl ExpressionEdit {
+impl<'p> ExpressionEdit<'p> {
     /// The edit of a tracked project whose transformed curves are current (see
     /// [`crate::transform::ensure_transformed`]), with the clip's appearance estimated by
     /// `renderer`.
     pub fn new(
-        project: &Project,
+        project: &'p Project,
         renderer: &mut ProjectRenderer,
         kind: AppearanceKind,
     ) -> anyhow::Result<Self> {
@@ -59,7 +55,10 @@ impl ExpressionEdit {
     }
 
     /// [`ExpressionEdit::new`] with the project's compositor made already ([`compositor_for`]).
-    pub fn with_compositor(project: &Project, compositor: FaceCompositor) -> anyhow::Result<Self> {
+    pub fn with_compositor(
+        project: &'p Project,
+        compositor: FaceCompositor,
+    ) -> anyhow::Result<Self> {
         let perf = project
             .performance
             .as_ref()
@@ -68,54 +67,62 @@ impl ExpressionEdit {
             .transformed
             .as_ref()
             .context("the project's transformation has not been computed")?;
-        let frames = perf
+        let edited = perf
             .frames
             .iter()
             .enumerate()
             .map(|(i, f)| {
-                let target = curves.frames.get(i)?;
                 let inside = project.segments.iter().any(|s| s.contains(i));
-                if !inside || f.presence == Presence::Absent || *target == f.weights {
-                    return None;
-                }
-                Some(FrameEdit {
-                    pose: f.pose?,
-                    source: f.weights.clone(),
-                    target: target.clone(),
-                    irises: f.irises_px,
-                })
+                inside
+                    && f.presence != Presence::Absent
+                    && f.pose.is_some()
+                    && curves.frames.get(i).is_some_and(|t| *t != f.weights)
             })
             .collect();
-        Ok(ExpressionEdit { compositor, frames })
+        Ok(ExpressionEdit {
+            compositor,
+            tracked: &perf.frames,
+            targets: &curves.frames,
+            edited,
+        })
     }
 
     /// Frames the edit changes.
     pub fn edited_frames(&self) -> usize {
-        self.frames.iter().filter(|f| f.is_some()).count()
+        self.edited.iter().filter(|&&e| e).count()
+    }
+
+    /// Frame `index`'s pose, tracked and target weights, when the edit changes it.
+    fn frame(&self, index: usize) -> Option<(&FrameFit, &Pose, &[f32])> {
+        if !self.edited.get(index).copied().unwrap_or(false) {
+            return None;
+        }
+        let tracked = &self.tracked[index];
+        Some((tracked, tracked.pose.as_ref()?, &self.targets[index]))
     }
 
     /// The target mesh of frame `index` in image coordinates, when the frame is edited.
     pub fn target_points(&self, index: usize) -> Option<Vec<[f32; 3]>> {
-        let edit = self.frames.get(index)?.as_ref()?;
-        Some(self.compositor.project(&edit.pose, &edit.target))
+        let (_, pose, target) = self.frame(index)?;
+        Some(self.compositor.project(pose, target))
     }
 
     /// Re-composites frame `index` in place; none when the frame is not edited.
     pub fn compose(&self, index: usize, image: &mut RgbImage) -> Option<Composite> {
-        let edit = self.frames.get(index)?.as_ref()?;
+        let (tracked, pose, target) = self.frame(index)?;
         self.compositor.compose(
             image,
-            &edit.pose,
-            &edit.source,
-            &edit.target,
-            edit.irises.as_ref(),
+            pose,
+            &tracked.weights,
+            target,
+            tracked.irises_px.as_ref(),
         )
     }
 }
 
-impl FrameProcessor for ExpressionEdit {
+impl FrameProcessor for ExpressionEdit<'_> {
     fn wants_frame(&self, index: usize) -> bool {
-        self.frames.get(index).is_some_and(Option::is_some)
+        self.edited.get(index).copied().unwrap_or(false)
     }
 
     fn process(&self, frame: &mut VideoFrame) -> anyhow::Result<Edit> {
@@ -239,6 +246,9 @@ pub fn export_project(
     if transformed_now || dropped {
         project.save(project_path)?;
     }
+    // The renderer's copy of the tracked frames is not needed while streaming.
+    let appearance_ms = renderer.estimate_ms;
+    drop(renderer);
     let edit = ExpressionEdit::with_compositor(&project, compositor)?;
     let transcode = transcode(
         &video,
@@ -255,7 +265,7 @@ pub fn export_project(
         transcode,
         edited: edit.edited_frames(),
         transformed_now,
-        appearance_ms: renderer.estimate_ms,
+        appearance_ms,
         calibrated,
         calibrate_ms,
     })

@@ -511,7 +511,25 @@ impl Project {
                 reason: "schema 0 does not exist".into(),
             });
         }
-        ron::from_str(text).map_err(malformed)
+        let mut project: Project = ron::from_str(text).map_err(malformed)?;
+        project.compact();
+        Ok(project)
+    }
+
+    /// Drops the parser's spare capacity from the per-frame lists (a list read grows by
+    /// doubling: 52 weights take room for 64), which a long clip holds through an export.
+    fn compact(&mut self) {
+        self.video.frame_times.shrink_to_fit();
+        if let Some(perf) = &mut self.performance {
+            perf.frames.shrink_to_fit();
+            perf.frames
+                .iter_mut()
+                .for_each(|f| f.weights.shrink_to_fit());
+        }
+        if let Some(curves) = &mut self.transformed {
+            curves.frames.shrink_to_fit();
+            curves.frames.iter_mut().for_each(|w| w.shrink_to_fit());
+        }
     }
 
     /// The RON text of the project: structure indented, each list of numbers on one line and
