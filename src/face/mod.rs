@@ -3,6 +3,7 @@
 //! expressions, transferred by [`ict`]).
 
 pub mod blendshapes;
+pub mod brow;
 pub mod canonical;
 pub mod check;
 pub mod deform;
