@@ -92,9 +92,14 @@ impl<'p> ExpressionEdit<'p> {
         self.edited.iter().filter(|&&e| e).count()
     }
 
+    /// Whether the edit changes frame `index`.
+    fn changes(&self, index: usize) -> bool {
+        self.edited.get(index).copied().unwrap_or(false)
+    }
+
     /// Frame `index`'s pose, tracked and target weights, when the edit changes it.
     fn frame(&self, index: usize) -> Option<(&FrameFit, &Pose, &[f32])> {
-        if !self.edited.get(index).copied().unwrap_or(false) {
+        if !self.changes(index) {
             return None;
         }
         let tracked = &self.tracked[index];
@@ -122,7 +127,7 @@ impl<'p> ExpressionEdit<'p> {
 
 impl FrameProcessor for ExpressionEdit<'_> {
     fn wants_frame(&self, index: usize) -> bool {
-        self.edited.get(index).copied().unwrap_or(false)
+        self.changes(index)
     }
 
     fn process(&self, frame: &mut VideoFrame) -> anyhow::Result<Edit> {
