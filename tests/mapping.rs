@@ -63,7 +63,7 @@ fn raised(e: Expression) -> &'static [&'static str] {
         Expression::Sad => &["browInnerUp", "mouthFrownLeft", "browDownRight"],
         Expression::Angry => &["browDownLeft", "eyeSquintRight", "eyeWideLeft"],
         Expression::Surprised => &["browInnerUp", "browOuterUpLeft", "jawOpen"],
-        Expression::Disgusted => &["noseSneerLeft", "mouthFrownRight", "mouthLowerDownLeft"],
+        Expression::Disgusted => &["noseSneerLeft", "mouthFrownRight", "browDownRight"],
         Expression::Fearful => &["browInnerUp", "mouthStretchLeft", "eyeWideRight"],
         _ => &[],
     }

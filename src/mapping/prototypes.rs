@@ -152,7 +152,13 @@ pub fn prototype(e: Expression) -> Option<&'static [ProtoUnit]> {
             (26, None, B),
         ],
         Expression::Angry => &[(4, None, B), (5, None, B), (7, None, B), (23, None, B)],
-        Expression::Disgusted => &[(9, None, B), (15, None, B), (16, None, B)],
+        Expression::Disgusted => &[
+            (4, None, B),
+            (7, None, B),
+            (9, None, B),
+            (15, None, B),
+            (16, None, B),
+        ],
         Expression::Contempt => &[(12, Some('A'), R), (14, Some('A'), R)],
         Expression::Neutral | Expression::Calm => return None,
     };
