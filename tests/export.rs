@@ -28,12 +28,14 @@ fn tracked_copy(dir: &Path, clip: &Path, name: &str) -> (PathBuf, PathBuf) {
 }
 
 /// A tracked copy of `clip` in `dir` with one segment over the whole clip from `source` to
-/// `target`, exported to `out.mp4`: (video, project, output).
+/// `target`, exported to `out.mp4` (with the strength calibration when `calibrate`): (video,
+/// project, output).
 fn exported_whole(
     dir: &Path,
     clip: &Path,
     source: &str,
     target: &str,
+    calibrate: bool,
 ) -> (PathBuf, PathBuf, PathBuf) {
     let (video, path) = tracked_copy(dir, clip, "clip");
     let mut project = Project::load(&path).unwrap();
@@ -43,7 +45,11 @@ fn exported_whole(
         .push(Segment::new(0, frames, target).from_source(source));
     project.save(&path).unwrap();
     let out = dir.join("out.mp4");
-    export_project(&path, &out, ModelSet::bundled(), &options()).unwrap();
+    let options = ExportOptions {
+        calibrate,
+        ..options()
+    };
+    export_project(&path, &out, ModelSet::bundled(), &options).unwrap();
     (video, path, out)
 }
 
@@ -397,7 +403,7 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
             return;
         };
         let dir = tempfile::tempdir().unwrap();
-        let (video, path, out) = exported_whole(dir.path(), &clip, "neutral", "surprised");
+        let (video, path, out) = exported_whole(dir.path(), &clip, "neutral", "surprised", false);
         let project = Project::load(&path).unwrap();
         let perf = project.performance.as_ref().unwrap();
         let targets = &project.transformed.as_ref().unwrap().frames;
@@ -539,25 +545,25 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
 /// `../shared/media`): the held expression is not absorbed into the estimated neutral, so an edit
 /// to neutral takes it away — MediaPipe's blendshape network on the re-tracked output reads the
 /// smile down by at least 0.25 (measured 0.45 → 0.06 here, 0.12 through `moodshift transform`
-/// with its 0.3 s eases; 0.45 → 0.25 when the identity rounds did not hold the expression) and
-/// the lowered brows up by at least 0.1 (0.22 → 0.06; no change before).
+/// with its 0.3 s eases; 0.45 → 0.25 when the identity rounds did not hold the expression), the
+/// raised upper lip down by at least 0.25 (the strength calibration takes the posed smile's
+/// AU 10 away; −0.02 without it, −0.35 with it through `moodshift transform`) and the lowered
+/// brows up by at least 0.1 (0.22 → 0.06; no change before).
 #[test]
 fn an_edit_to_neutral_takes_away_a_held_expression() {
     use moodshift::export::readback::{VideoReading, check};
     use moodshift::face::blendshapes::BlendshapeNet;
     let net = BlendshapeNet::load().unwrap();
-    for (clip, source, cue, drop) in [
+    for (clip, source, drops) in [
         (
             "mead/W009_front_happy_level3_001.mp4",
             "happy",
-            "mouthSmile",
-            0.25,
+            &[("mouthSmile", 0.25), ("mouthUpperUp", 0.25)][..],
         ),
         (
             "mead/W009_front_angry_level3_001.mp4",
             "angry",
-            "browDown",
-            0.1,
+            &[("browDown", 0.1)][..],
         ),
     ] {
         let Some(clip) = common::shared_media(clip) else {
@@ -565,21 +571,68 @@ fn an_edit_to_neutral_takes_away_a_held_expression() {
             return;
         };
         let dir = tempfile::tempdir().unwrap();
-        let (video, path, out) = exported_whole(dir.path(), &clip, source, "neutral");
+        let (video, path, out) = exported_whole(dir.path(), &clip, source, "neutral", true);
         let never = AtomicBool::new(false);
         let input = VideoReading::of(&video, &net, &|_, _| {}, &never).unwrap();
         let output = VideoReading::of(&out, &net, &|_, _| {}, &never).unwrap();
         let project = Project::load(&path).unwrap();
         let frames = project.video.frames;
         let span = &check(&input, &output, Some(&project))[0];
-        let c = span.cues.iter().find(|c| c.cue == cue).unwrap();
-        eprintln!("{source} → neutral: {cue} {:.2} → {:.2}", c.input, c.output);
         assert!(span.frames_read >= frames * 9 / 10, "{}", span.frames_read);
-        assert!(
-            c.input - c.output >= drop,
-            "{source} → neutral: {cue} {c:?}"
-        );
+        for &(cue, drop) in drops {
+            let c = span.cues.iter().find(|c| c.cue == cue).unwrap();
+            eprintln!("{source} → neutral: {cue} {:.2} → {:.2}", c.input, c.output);
+            assert!(
+                c.input - c.output >= drop,
+                "{source} → neutral: {cue} {c:?}"
+            );
+        }
         assert_eq!(span.seen(), Some(true), "{span:?}");
+    }
+}
+
+/// The strength calibration of an edit away from an expression, on the bundled demo clip (the
+/// astronaut smiles throughout): happy → neutral aims at the posed smile taken away (every goal
+/// negative, the posed happy change reversed), never weakens the mapping's own removal, and the
+/// read-back of the export shows the smile and the raised upper lip going (measured 0.90 → 0.47
+/// and 0.67 → 0.34).
+#[test]
+fn an_edit_away_from_an_expression_is_calibrated_to_take_the_posed_change_away() {
+    use moodshift::export::readback::{VideoReading, check};
+    use moodshift::export::strength::{GAIN, OFFSET_TAKEN};
+    use moodshift::face::blendshapes::BlendshapeNet;
+    use moodshift::mapping::Expression;
+    use moodshift::mapping::posed::posed_change;
+    let dir = tempfile::tempdir().unwrap();
+    let clip = moodshift::samples::demo_clip();
+    let (video, path, out) = exported_whole(dir.path(), &clip, "happy", "neutral", true);
+    let project = Project::load(&path).unwrap();
+    let strength = &project.strength[0];
+    eprintln!("{}", strength.describe());
+    assert_eq!(
+        (strength.source.as_str(), strength.expression.as_str()),
+        ("happy", "neutral")
+    );
+    assert!(!strength.cues.is_empty());
+    for c in &strength.cues {
+        let posed = posed_change(Expression::Happy)
+            .iter()
+            .find(|(cue, _)| *cue == c.cue)
+            .unwrap_or_else(|| panic!("{c:?} is not a cue of the posed smile"));
+        assert_eq!(c.goal, -posed.1, "{c:?}");
+        assert!((GAIN.0..=GAIN.1).contains(&c.gain), "{c:?}");
+        assert!((-OFFSET_TAKEN..=0.0).contains(&c.offset), "{c:?}");
+        assert!(c.seen_after <= c.seen_before + 0.02, "{c:?}");
+    }
+    let net = BlendshapeNet::load().unwrap();
+    let never = AtomicBool::new(false);
+    let input = VideoReading::of(&video, &net, &|_, _| {}, &never).unwrap();
+    let output = VideoReading::of(&out, &net, &|_, _| {}, &never).unwrap();
+    let span = &check(&input, &output, Some(&project))[0];
+    for (cue, drop) in [("mouthSmile", 0.3), ("mouthUpperUp", 0.2)] {
+        let c = span.cues.iter().find(|c| c.cue == cue).unwrap();
+        eprintln!("happy → neutral: {cue} {:.2} → {:.2}", c.input, c.output);
+        assert!(c.input - c.output >= drop, "{cue}: {c:?}");
     }
 }
 

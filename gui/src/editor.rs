@@ -1531,6 +1531,19 @@ fn readback_lines(ui: &mut egui::Ui, project: &moodshift::project::Project, k: u
     }
 }
 
+/// Whether the export can calibrate `segment`'s strength: its target and its source (unless
+/// detected at export) have a posed reference (`moodshift::mapping::posed`).
+fn has_posed_reference(segment: &moodshift::project::Segment) -> bool {
+    use moodshift::mapping::Expression;
+    use moodshift::mapping::posed::has_reference;
+    let known = |name: &str| name.parse::<Expression>().is_ok_and(has_reference);
+    known(&segment.expression)
+        && segment
+            .source
+            .as_deref()
+            .is_none_or(|x| x == "auto" || known(x))
+}
+
 /// The inspector's lines on segment `k`'s strength calibration on this face (made by the
 /// export, `moodshift::export::strength`).
 fn strength_lines(ui: &mut egui::Ui, project: &moodshift::project::Project, k: usize) {
@@ -1562,12 +1575,8 @@ fn strength_lines(ui: &mut egui::Ui, project: &moodshift::project::Project, k: u
         Some(_) => {
             ui.label("Strength: nothing to calibrate for this change");
         }
-        None if segment
-            .source
-            .as_deref()
-            .is_some_and(|x| x != "neutral" && x != "auto") =>
-        {
-            ui.label("Strength: the mapping's own (posed strengths are of changes from neutral)");
+        None if !has_posed_reference(segment) => {
+            ui.label("Strength: the mapping's own (no posed reference for this change)");
         }
         None => {
             ui.label("Strength: calibrated at the next export");

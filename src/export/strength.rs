@@ -2,11 +2,13 @@
 //! frames of each segment are composited with the transformed weights and read back by the
 //! project's tracker and MediaPipe's blendshape network, and the mapping's change of each main
 //! cue is raised (within [`GAIN`]) until the read-back change reaches the posed strength of the
-//! target ([`posed_change`]): intensity 1 then means at least a posed expression on this face,
-//! whatever the face's proportions, the rig's reach and the compositing lose on it, and
-//! intensity 0.5 half of it. A cue whose read-back does not answer a raised gain keeps the gain
-//! before (a change the face reader cannot see is not pushed further). The result is kept in the project ([`SegmentStrength`]) and applied by the
-//! transformation, so preview and export agree.
+//! change ([`posed_change_between`]: the target's posed change over neutral less the source's,
+//! so an edit to neutral takes a posed expression away): intensity 1 then means at least a posed
+//! expression on this face, whatever the face's proportions, the rig's reach and the compositing
+//! lose on it, and intensity 0.5 half of it. A cue whose read-back does not answer a raised gain
+//! keeps the gain before (a change the face reader cannot see is not pushed further). The result
+//! is kept in the project ([`SegmentStrength`]) and applied by the transformation, so preview and
+//! export agree.
 
 use std::sync::Mutex;
 
@@ -19,7 +21,7 @@ use crate::composite::FaceCompositor;
 use crate::face::blendshapes::BlendshapeNet;
 use crate::face::check::reindex;
 use crate::fit::Presence;
-use crate::mapping::posed::posed_change;
+use crate::mapping::posed::posed_change_between;
 use crate::mapping::{Expression, ModelSet};
 use crate::project::Project;
 use crate::project::strength::{CueStrength, SegmentStrength, SlotStrength, tracked_fingerprint};
@@ -44,8 +46,14 @@ const STEP: f32 = 2.0;
 /// A cue within this share of its goal is calibrated.
 const CLOSE: f32 = 0.1;
 
-/// The largest constant change added to a cue the mapping does not move (weight units).
+/// The largest constant change added to a cue the mapping does not move (weight units), and
+/// the most one round changes it by.
 pub const OFFSET: f32 = 0.3;
+
+/// The largest constant change taken away from such a cue (weight units): all of it, since the
+/// weights stay at or above 0 — an edit to neutral may lower a held upper-lip raise to the
+/// estimated neutral face's, whereas a raise added beyond [`OFFSET`] flattens the nostrils.
+pub const OFFSET_TAKEN: f32 = 1.0;
 
 /// A raised gain must move the read-back at least this much toward the goal to be kept.
 const ANSWER: f32 = 0.02;
@@ -117,9 +125,9 @@ fn read(
 }
 
 /// Calibrates every segment of `project` that has no current calibration and whose change
-/// has a posed reference (from neutral to an expression with one), adding the results to
-/// `project.strength`; `decode` gives a frame's image. Returns the segments calibrated now
-/// (numbers from 0). The caller recomputes the transformation and saves the project.
+/// has a posed reference (between neutral and expressions with one, `posed_change_between`),
+/// adding the results to `project.strength`; `decode` gives a frame's image. Returns the
+/// segments calibrated now (numbers from 0). The caller recomputes the transformation and saves the project.
 pub fn calibrate(
     project: &mut Project,
     models: &ModelSet,
@@ -141,13 +149,12 @@ pub fn calibrate(
         let Ok(target) = segment.expression.parse::<Expression>() else {
             continue;
         };
-        let goals = posed_change(target);
         let Some(source) = segment_source(project, models, number)? else {
             continue;
         };
+        let goals = posed_change_between(source, target);
         let span = (segment.start, segment.end);
         if goals.is_empty()
-            || source != Expression::Neutral
             || project
                 .strength
                 .iter()
@@ -320,7 +327,7 @@ impl Lever {
         match (self.offset, goal >= 0.0) {
             (false, _) => GAIN,
             (true, true) => (0.0, OFFSET),
-            (true, false) => (-OFFSET, 0.0),
+            (true, false) => (-OFFSET_TAKEN, 0.0),
         }
     }
 
@@ -377,7 +384,7 @@ impl Lever {
             self.at + self.direction(cue.goal) * if self.offset { OFFSET } else { self.at }
         };
         let reach = if self.offset {
-            (-OFFSET, OFFSET)
+            (self.at - OFFSET, self.at + OFFSET)
         } else {
             (self.at / STEP, self.at * STEP)
         };

@@ -13,6 +13,31 @@
 
 use super::Expression;
 
+/// Whether real posed faces give a reference for `e`: neutral (the zero change) and every
+/// expression [`posed_change`] lists.
+pub fn has_reference(e: Expression) -> bool {
+    e == Expression::Neutral || !posed_change(e).is_empty()
+}
+
+/// The posed change of each main cue for a change from `from` to `to`: the target's posed change
+/// over neutral less the source's (happy → neutral takes a posed smile away, happy → sad takes
+/// the smile away and adds the sad brows and lids), cue by cue over both expressions' cues;
+/// empty where either expression has no reference or the two are the same.
+pub fn posed_change_between(from: Expression, to: Expression) -> Vec<(&'static str, f32)> {
+    if from == to || !has_reference(from) || !has_reference(to) {
+        return Vec::new();
+    }
+    let mut goals: Vec<(&'static str, f32)> = posed_change(to).to_vec();
+    for &(cue, change) in posed_change(from) {
+        match goals.iter_mut().find(|(c, _)| *c == cue) {
+            Some((_, goal)) => *goal -= change,
+            None => goals.push((cue, -change)),
+        }
+    }
+    goals.retain(|(_, goal)| goal.abs() >= 0.01);
+    goals
+}
+
 /// The posed change of each main cue (read-back cue names, `export::readback::CUES`) for a
 /// change from neutral to `target`; empty for neutral and for the expressions without a posed
 /// reference (contempt, calm).
@@ -47,5 +72,36 @@ pub fn posed_change(target: Expression) -> &'static [(&'static str, f32)] {
             ("eyeWide", 0.065),
             ("eyeSquint", -0.125),
         ],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_change_between_two_expressions_is_the_difference_of_their_posed_changes() {
+        assert_eq!(
+            posed_change_between(Expression::Neutral, Expression::Happy),
+            posed_change(Expression::Happy).to_vec()
+        );
+        let removal = posed_change_between(Expression::Happy, Expression::Neutral);
+        assert_eq!(
+            removal,
+            vec![
+                ("mouthSmile", -0.405),
+                ("mouthUpperUp", -0.425),
+                ("eyeSquint", -0.225)
+            ]
+        );
+        // Happy → sad: the smile and raised lip go, the lids narrow by sad's less happy's.
+        let sad = posed_change_between(Expression::Happy, Expression::Sad);
+        let goal = |cue: &str| sad.iter().find(|(c, _)| *c == cue).map(|g| g.1);
+        assert!((goal("eyeSquint").unwrap() - 0.145).abs() < 1e-6);
+        assert_eq!(goal("mouthSmile"), Some(-0.405));
+        assert_eq!(goal("browDown"), Some(0.21));
+        assert!(posed_change_between(Expression::Sad, Expression::Sad).is_empty());
+        assert!(posed_change_between(Expression::Contempt, Expression::Neutral).is_empty());
+        assert!(posed_change_between(Expression::Neutral, Expression::Calm).is_empty());
     }
 }
