@@ -307,7 +307,6 @@ pub fn prepare_rig(model: &crate::face::ict::IctModel) -> anyhow::Result<Prepare
     use crate::face::ict;
     let template = Template::bundled();
     let mut transfer = ict::transfer(model, &template).map_err(anyhow::Error::msg)?;
-    crate::face::brow::add_inner_brow_lowering(&template.mesh.positions, &mut transfer.deltas);
     let net = BlendshapeNet::load().map_err(anyhow::Error::msg)?;
     let (eyes, rest): (Vec<Vec<usize>>, Vec<Vec<usize>>) = rig::mirror_groups()
         .into_iter()

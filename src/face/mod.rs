@@ -3,7 +3,6 @@
 //! expressions, transferred by [`ict`]).
 
 pub mod blendshapes;
-pub mod brow;
 pub mod canonical;
 pub mod check;
 pub mod deform;

@@ -85,7 +85,7 @@ pub struct Rig {
 pub const ICT_RIG: &[u8] = include_bytes!("../../assets/face/ict_rig.bin");
 
 /// Recorded sha256 of [`ICT_RIG`].
-pub const ICT_RIG_SHA256: &str = "dde055612e2964159110c6c8d44e37dab476c8951f7f7a654b743b0413889c08";
+pub const ICT_RIG_SHA256: &str = "0fdd4158e9149f24887fd63f71e5acb1121c4111f67d32ea77fb457dc387b2bb";
 
 /// Rounds of local relaxation [`Rig::shape`] tries on a folded patch before it scales the
 /// whole combination.
