@@ -594,8 +594,8 @@ fn an_edit_to_neutral_takes_away_a_held_expression() {
 /// The strength calibration of an edit away from an expression, on the bundled demo clip (the
 /// astronaut smiles throughout): happy → neutral aims at the posed smile taken away (every goal
 /// negative, the posed happy change reversed), never weakens the mapping's own removal, and the
-/// read-back of the export shows the smile and the raised upper lip going (measured 0.90 → 0.47
-/// and 0.67 → 0.34).
+/// read-back of the export shows the smile and the raised upper lip going (measured 0.90 → 0.42
+/// and 0.67 → 0.31).
 #[test]
 fn an_edit_away_from_an_expression_is_calibrated_to_take_the_posed_change_away() {
     use moodshift::export::readback::{VideoReading, check};
