@@ -28,7 +28,7 @@ use mouth::{
     INNER_CORNER, MouthBank, MouthDonor, MouthShape, inner_lip_loop, inside, lip_colour, mix,
     outer_lip_loop, polygon_area,
 };
-use opening::OpeningWarp;
+use opening::{Incisors, OpeningWarp};
 use pyramid::{Plane, blend};
 
 /// Where the re-rendered face's colours come from.
@@ -284,11 +284,15 @@ impl FaceCompositor {
         // the bank has no donor open enough, the synthesised one (teeth in a dark cavity).
         let area_dst = polygon_area(&mouth_dst);
         if area_dst > 2.0 {
+            let incisors = self.interior.incisor_edge(pose, &self.camera);
             let own_warp = OpeningWarp::new(
                 &mouth_dst,
                 &mouth_src,
                 INNER_CORNER,
-                Some(self.interior.incisor_edge(pose, &self.camera)),
+                Some(Incisors {
+                    donor: incisors,
+                    target: incisors,
+                }),
             );
             let (lo, hi) = bounds(&mouth_dst);
             // How much of the target's opening the source's opens, per column (0 where its
@@ -333,7 +337,11 @@ impl FaceCompositor {
                     (1.0 - trust) * (1.0 - own_vs_synth),
                 )
             };
-            let teeth = (shares(least).2 > 0.0).then(|| {
+            // The synthesised teeth fill the columns no interior opens enough, and the band a
+            // lip raised above the upper incisors' edge uncovers.
+            let raised =
+                column_span(&mouth_dst, incisors[0]).is_some_and(|(top, _)| top < incisors[1]);
+            let teeth = (raised || shares(least).2 > 0.0).then(|| {
                 let lip_depth = lips_depth(&dst.depth, &inner_lip_loop());
                 self.interior
                     .render(target, pose, &self.camera, (fw, fh), lip_depth)
@@ -341,7 +349,7 @@ impl FaceCompositor {
             let donor_warps = retrieval
                 .as_ref()
                 .filter(|_| trust > 0.0)
-                .map(|r| self.mouths.warps(r, &mouth_dst));
+                .map(|r| self.mouths.warps(r, &mouth_dst, incisors));
             let lo_x = lo[0].floor().max(rect.x0 as f32) as usize;
             let hi_x = hi[0].ceil().min(rect.x1 as f32 - 1.0) as usize;
             let lo_y = lo[1].floor().max(rect.y0 as f32) as usize;
@@ -366,27 +374,34 @@ impl FaceCompositor {
                     let down =
                         column.map_or(0.5, |(top, bottom)| (q[1] - top) / (bottom - top).max(1e-3));
                     let mut c = [0.0f32; 3];
+                    let synth = teeth.as_ref().map_or_else(
+                        || cavity(down, lips),
+                        |t| t.colour(x as u32, y as u32, down, lips, &self.lighting),
+                    );
                     if own > 0.0 {
                         let s = match own_warp.as_ref().and_then(|w| w.map(q)) {
                             Some(m) => mix(
-                                bilinear(frame, m.at[0], m.at[1]),
-                                cavity(m.down, lips),
-                                m.cavity,
+                                mix(
+                                    bilinear(frame, m.at[0], m.at[1]),
+                                    cavity(m.down, lips),
+                                    m.cavity,
+                                ),
+                                synth,
+                                m.teeth,
                             ),
                             None => cavity(down, lips),
                         };
                         c = s.map(|v| v * own);
                     }
                     if let (Some(r), Some(warps)) = (&retrieval, &donor_warps) {
-                        let s = self.mouths.sample(r, warps, q, lips);
+                        let s = self.mouths.sample(r, warps, q, lips, synth);
                         for k in 0..3 {
                             c[k] += bank * s[k];
                         }
                     }
-                    if let Some(teeth) = &teeth {
-                        let s = teeth.colour(x as u32, y as u32, down, lips, &self.lighting);
+                    if teeth.is_some() {
                         for k in 0..3 {
-                            c[k] += synthesised * s[k];
+                            c[k] += synthesised * synth[k];
                         }
                     }
                     let j = (y - rect.y0) * rw + (x - rect.x0);

@@ -15,7 +15,7 @@ use crate::face::topology::{INNER_LIP_LOWER, INNER_LIP_UPPER, OUTER_LIP_LOWER, O
 use crate::fit::Pose;
 
 use super::interior::cavity;
-use super::opening::OpeningWarp;
+use super::opening::{Incisors, OpeningWarp};
 
 /// Donor frames a bank keeps at most.
 pub const DONORS: usize = 8;
@@ -296,34 +296,49 @@ impl MouthBank {
         Some(Retrieval { donors })
     }
 
-    /// The warps of a target opening (`target`: its inner-lip contour in image pixels) into
-    /// the retrieved donors' openings, one per donor of `r`.
-    pub fn warps(&self, r: &Retrieval, target: &[[f32; 2]]) -> Vec<Option<OpeningWarp>> {
+    /// The warps of a target opening (`target`: its inner-lip contour in image pixels, with
+    /// its upper incisors' edge at `incisors`) into the retrieved donors' openings, one per
+    /// donor of `r`.
+    pub fn warps(
+        &self,
+        r: &Retrieval,
+        target: &[[f32; 2]],
+        incisors: [f32; 2],
+    ) -> Vec<Option<OpeningWarp>> {
         r.donors
             .iter()
             .map(|&(i, _)| {
                 let d = &self.donors[i];
-                OpeningWarp::new(target, &d.contour, INNER_CORNER, Some(d.incisors))
+                let edges = Incisors {
+                    donor: d.incisors,
+                    target: incisors,
+                };
+                OpeningWarp::new(target, &d.contour, INNER_CORNER, Some(edges))
             })
             .collect()
     }
 
     /// The colour of the retrieved interior at target pixel `q`, each donor's colour scaled so
     /// that its lips match `lips` (the frame's own lip colour); where the target opens beyond a
-    /// donor, the cavity between its rows.
+    /// donor, the cavity between its rows, and `teeth` where its raised lip uncovers bare teeth.
     pub fn sample(
         &self,
         r: &Retrieval,
         warps: &[Option<OpeningWarp>],
         q: [f32; 2],
         lips: [f32; 3],
+        teeth: [f32; 3],
     ) -> [f32; 3] {
         let mut out = [0.0f32; 3];
         for (&(i, w), warp) in r.donors.iter().zip(warps) {
             let d = &self.donors[i];
             let gain = std::array::from_fn(|k| (lips[k] / d.lips[k].max(1.0)).clamp(0.6, 1.6));
             let c = match warp.as_ref().and_then(|warp| warp.map(q)) {
-                Some(m) => mix(d.colour_at(m.at, gain), cavity(m.down, lips), m.cavity),
+                Some(m) => mix(
+                    mix(d.colour_at(m.at, gain), cavity(m.down, lips), m.cavity),
+                    teeth,
+                    m.teeth,
+                ),
                 None => cavity(0.5, lips),
             };
             for k in 0..3 {

@@ -4,7 +4,11 @@
 //! size — the upper part of the donor's column (its upper teeth, down to the upper incisors'
 //! edge) stays against the upper lip, the rest (the lower teeth) against the lower lip — and
 //! where the target opens wider the gap between them is the cavity, as when a jaw drops. A
-//! target opening less than the donor squeezes the donor's column to fit.
+//! target opening less than the donor squeezes the donor's column to fit. Where the target's
+//! upper lip rises higher above its upper incisors' edge than the donor's does (a smile's
+//! raised lip), the upper teeth are rigid with the head: the donor's upper row ends at the
+//! target's incisor edge and the band it uncovers above it is marked as bare teeth, for the
+//! caller to fill with the synthesised teeth.
 
 use super::column_span;
 
@@ -65,8 +69,21 @@ pub struct Warped {
     /// How much of the colour is the cavity's instead (0 … 1): inside the gap a wider target
     /// opens between the two rows.
     pub cavity: f32,
+    /// How much of the colour is the synthesised teeth instead (0 … 1): inside the band a
+    /// raised upper lip uncovers above the donor's upper row where the donor's lip covered all
+    /// of its upper teeth (where the donor shows an upper row, the band extends the row's top).
+    pub teeth: f32,
     /// How far down its column the pixel is (0 at the upper lip, 1 at the lower).
     pub down: f32,
+}
+
+/// The upper incisors' edge (image pixels) in a donor's frame and in the target's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Incisors {
+    /// In the donor's image.
+    pub donor: [f32; 2],
+    /// In the target's image.
+    pub target: [f32; 2],
 }
 
 /// The warp of a target opening into a donor's (both inner-lip contours in image pixels, same
@@ -80,7 +97,18 @@ pub struct OpeningWarp {
     /// Where the donor's upper teeth end, as a distance down its frame (the upper incisors'
     /// edge); none: the middle of each column.
     split: Option<f32>,
+    /// Where the target's upper incisors' edge is, as a distance down its frame; none: the
+    /// donor's upper row stays against the target's upper lip.
+    target_split: Option<f32>,
 }
+
+/// Width (target pixels) of the blend between bare teeth and the donor's upper row.
+const BARE_FEATHER: f32 = 1.0;
+
+/// How far (donor pixels) into the donor's upper row bare teeth take their colour from (the
+/// crown's top, clear of the lip's blurred edge), and the row's height from which they do
+/// alone (below it the synthesised teeth share the band).
+const BARE_SOURCE_PX: f32 = 2.0;
 
 /// Width of the blend from a row's inner edge into the cavity, as a fraction of the row's
 /// height in the target (at least a pixel): short, as behind a tooth's edge the mouth is dark.
@@ -97,20 +125,22 @@ fn smoothstep(a: f32, b: f32, x: f32) -> f32 {
 
 impl OpeningWarp {
     /// The warp of `target` into `donor`; none when either mouth is too narrow to have a frame.
-    /// `incisors`: the donor's upper incisor edge in its image, where the upper row ends (the
-    /// teeth above it stay against the upper lip, those below against the lower lip); none:
-    /// each column splits at its middle.
+    /// `incisors`: the upper incisors' edge in the donor's image and in the target's, where
+    /// the upper row ends (the teeth above it stay against the upper lip, those below against
+    /// the lower lip, and a target lip raised above its edge uncovers bare teeth); none: each
+    /// column splits at its middle.
     pub fn new(
         target: &[[f32; 2]],
         donor: &[[f32; 2]],
         corner: usize,
-        incisors: Option<[f32; 2]>,
+        incisors: Option<Incisors>,
     ) -> Option<Self> {
         let target = MouthFrame::new(target, corner)?;
         let donor = MouthFrame::new(donor, corner)?;
         Some(OpeningWarp {
             scale: donor.width / target.width,
-            split: incisors.map(|q| donor.to_local(q)[1]),
+            split: incisors.map(|i| donor.to_local(i.donor)[1]),
+            target_split: incisors.map(|i| target.to_local(i.target)[1]),
             target,
             donor,
         })
@@ -139,40 +169,57 @@ impl OpeningWarp {
             return Some(Warped {
                 at: self.donor.to_image([a_s, 0.0]),
                 cavity: 1.0,
+                teeth: 0.0,
                 down,
             });
         };
         let h_s = s1 - s0;
         let k = self.scale;
-        let (b_s, cavity) = if h_d * k <= h_s {
+        let (b_s, cavity, teeth) = if h_d * k <= h_s {
             // The target opens less (in donor pixels): the donor's column squeezed to fit.
-            (s0 + (b - d0) * h_s / h_d, 0.0)
+            (s0 + (b - d0) * h_s / h_d, 0.0, 0.0)
         } else {
             // Each row keeps its size against its lip; the gap between them is the cavity.
             let upper = self.split.map_or(0.5 * h_s, |e| (e - s0).clamp(0.0, h_s));
             let (up, low) = (upper / k, (h_s - upper) / k);
-            if b - d0 < up {
-                (s0 + (b - d0) * k, 0.0)
-            } else if d1 - b < low {
-                (s1 - (d1 - b) * k, 0.0)
+            // The band of upper teeth the target's lip uncovers beyond the donor's upper row:
+            // the row then ends at the target's own incisor edge.
+            let bare = self
+                .target_split
+                .map_or(0.0, |e| (e - d0 - up).clamp(0.0, (h_d - up - low).max(0.0)));
+            let from_lip = b - d0 - bare;
+            // Where the donor shows an upper row its top extends upward; where its lip covered
+            // all of its upper teeth, the synthesised ones fill the band.
+            let teeth = if bare > 0.0 {
+                (1.0 - smoothstep(-BARE_FEATHER, BARE_FEATHER, from_lip))
+                    * (1.0 - (upper / BARE_SOURCE_PX).clamp(0.0, 1.0))
             } else {
-                let (from_up, from_low) = (b - d0 - up, d1 - b - low);
+                0.0
+            };
+            if from_lip < 0.0 {
+                // Bare teeth: the top of the donor's upper row, extended.
+                (s0 + (0.5 * upper).min(BARE_SOURCE_PX), 0.0, teeth)
+            } else if from_lip < up {
+                (s0 + from_lip * k, 0.0, teeth)
+            } else if d1 - b < low {
+                (s1 - (d1 - b) * k, 0.0, teeth)
+            } else {
+                let (from_up, from_low) = (from_lip - up, d1 - b - low);
                 // The cavity takes its colour from the donor's split line, and fades in
                 // from the nearer row's edge.
                 let row = if from_up < from_low { up } else { low };
                 let feather = (FEATHER * row).max(1.0);
                 // A gap of a pixel or so is the lips' meeting line, not a cavity.
-                let gap = h_d - up - low;
-                (
-                    s0 + upper,
-                    smoothstep(0.0, feather, from_up.min(from_low))
-                        * smoothstep(GAP_PX[0], GAP_PX[1], gap),
-                )
+                let gap = h_d - bare - up - low;
+                let cavity = smoothstep(0.0, feather, from_up.min(from_low))
+                    * smoothstep(GAP_PX[0], GAP_PX[1], gap);
+                (s0 + upper, cavity, teeth)
             }
         };
         Some(Warped {
             at: self.donor.to_image([a_s, b_s]),
             cavity,
+            teeth,
             down,
         })
     }
@@ -195,6 +242,55 @@ mod tests {
             p.push([80.0 + xs[i], 50.0 + lift[i] * open / 2.0]);
         }
         p
+    }
+
+    /// The same incisor edge in donor and target (the source frame's own interior).
+    fn same(q: [f32; 2]) -> Incisors {
+        Incisors {
+            donor: q,
+            target: q,
+        }
+    }
+
+    #[test]
+    fn a_lip_raised_above_the_incisors_uncovers_bare_teeth_and_the_row_stays_put() {
+        // The donor's lip covers all but 2 px of its upper teeth (edge at y 48 in its 46 … 54
+        // column); the target's lip rises to 40 over the same edge: 6 px of bare teeth (the
+        // top of the donor's row extended), then the donor's 2 px of row ending at the edge,
+        // then cavity down to the lower row.
+        let (target, donor) = (mouth(20.0), mouth(8.0));
+        let warp = OpeningWarp::new(&target, &donor, 4, Some(same([100.0, 48.0]))).unwrap();
+        let bare = warp.map([100.0, 42.0]).unwrap();
+        assert!(bare.teeth == 0.0 && bare.cavity == 0.0, "{bare:?}");
+        assert!((bare.at[1] - 47.0).abs() < 0.01, "{bare:?}");
+        let row = warp.map([100.0, 47.5]).unwrap();
+        assert!(
+            row.teeth < 0.01 && (row.at[1] - 47.5).abs() < 0.01,
+            "{row:?}"
+        );
+        let gap = warp.map([100.0, 52.0]).unwrap();
+        assert!(gap.cavity > 0.99 && gap.teeth == 0.0, "{gap:?}");
+        // A donor whose lip covers all of its upper teeth (edge above its lip): the band
+        // the target's raised lip uncovers is the synthesised teeth.
+        let warp = OpeningWarp::new(&target, &donor, 4, Some(same([100.0, 45.0]))).unwrap();
+        let bare = warp.map([100.0, 42.0]).unwrap();
+        assert_eq!((bare.teeth, bare.cavity), (1.0, 0.0), "{bare:?}");
+        assert!(warp.map([100.0, 46.0]).unwrap().teeth < 0.01);
+        // A target edge at the donor's row's end (no lip raised over it): no bare teeth.
+        let warp = OpeningWarp::new(
+            &target,
+            &donor,
+            4,
+            Some(Incisors {
+                donor: [100.0, 48.0],
+                target: [100.0, 42.0],
+            }),
+        )
+        .unwrap();
+        assert!((0..20).all(|k| {
+            let m = warp.map([100.0, 40.5 + k as f32]).unwrap();
+            m.teeth == 0.0 && (k > 1 || (m.at[1] - (46.0 + (k as f32 + 0.5))).abs() < 0.01)
+        }));
     }
 
     #[test]
@@ -258,17 +354,36 @@ mod tests {
     #[test]
     fn the_rows_split_at_the_donors_incisor_edge() {
         // The donor shows its upper teeth alone (their edge under its lower lip, at y 54 of
-        // its 46 … 54 column): opened wider, they all stay against the upper lip at their
-        // size, and the lower lip borders the cavity, not a repeat of the teeth's lower half.
+        // its 46 … 54 column): opened wider (a dropped jaw: the target's lip as high over its
+        // incisors as the donor's), they all stay against the upper lip at their size, and the
+        // lower lip borders the cavity, not a repeat of the teeth's lower half.
         let (target, donor) = (mouth(20.0), mouth(8.0));
-        let warp = OpeningWarp::new(&target, &donor, 4, Some([100.0, 55.0])).unwrap();
+        let warp = OpeningWarp::new(
+            &target,
+            &donor,
+            4,
+            Some(Incisors {
+                donor: [100.0, 55.0],
+                target: [100.0, 48.0],
+            }),
+        )
+        .unwrap();
         let upper = warp.map([100.0, 47.0]).unwrap();
         assert!((upper.at[1] - 53.0).abs() < 0.01, "{upper:?}");
         assert_eq!(upper.cavity, 0.0);
         let above_lower_lip = warp.map([100.0, 58.0]).unwrap();
         assert!(above_lower_lip.cavity > 0.99, "{above_lower_lip:?}");
         // An edge 2 px below the donor's upper lip: 2 px of upper row, 6 px of lower.
-        let warp = OpeningWarp::new(&target, &donor, 4, Some([100.0, 48.0])).unwrap();
+        let warp = OpeningWarp::new(
+            &target,
+            &donor,
+            4,
+            Some(Incisors {
+                donor: [100.0, 48.0],
+                target: [100.0, 42.0],
+            }),
+        )
+        .unwrap();
         let lower = warp.map([100.0, 55.0]).unwrap();
         assert!((lower.at[1] - 49.0).abs() < 0.01, "{lower:?}");
         assert_eq!(lower.cavity, 0.0);

@@ -46,9 +46,11 @@ const STEP: f32 = 2.0;
 /// A cue within this share of its goal is calibrated.
 const CLOSE: f32 = 0.1;
 
-/// The largest constant change added to a cue the mapping does not move (weight units), and
-/// the most one round changes it by.
-pub const OFFSET: f32 = 0.3;
+/// The largest constant change added to a cue the mapping does not move (weight units).
+pub const OFFSET: f32 = 0.6;
+
+/// The most one round changes a constant change by (weight units).
+const OFFSET_STEP: f32 = 0.3;
 
 /// The largest constant change taken away from such a cue (weight units): all of it, since the
 /// weights stay at or above 0 — an edit to neutral may lower a held upper-lip raise to the
@@ -381,10 +383,10 @@ impl Lever {
         let wanted = if slope.abs() > 1e-4 {
             self.at + (cue.goal - cue.seen_after) / slope
         } else {
-            self.at + self.direction(cue.goal) * if self.offset { OFFSET } else { self.at }
+            self.at + self.direction(cue.goal) * if self.offset { OFFSET_STEP } else { self.at }
         };
         let reach = if self.offset {
-            (self.at - OFFSET, self.at + OFFSET)
+            (self.at - OFFSET_STEP, self.at + OFFSET_STEP)
         } else {
             (self.at / STEP, self.at * STEP)
         };
