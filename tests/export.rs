@@ -645,7 +645,7 @@ fn an_edit_away_from_an_expression_is_calibrated_to_take_the_posed_change_away()
 #[test]
 fn the_strength_calibration_reaches_posed_strength_and_half_intensity_gives_half() {
     use moodshift::export::readback::{VideoReading, check};
-    use moodshift::export::strength::{GAIN, OFFSET};
+    use moodshift::export::strength::{GAIN, offset_cap};
     use moodshift::face::blendshapes::BlendshapeNet;
     let dir = tempfile::tempdir().unwrap();
     let path = moodshift::samples::copy_carphone_project(dir.path()).unwrap();
@@ -684,7 +684,7 @@ fn the_strength_calibration_reaches_posed_strength_and_half_intensity_gives_half
         .unwrap();
     for c in &strength.cues {
         assert!((GAIN.0..=GAIN.1).contains(&c.gain), "{c:?}");
-        assert!(c.offset.abs() <= OFFSET, "{c:?}");
+        assert!(c.offset.abs() <= offset_cap(&c.cue), "{c:?}");
         // Never weaker than the uncalibrated edit, and closer to the goal where it fell short.
         let (before, after) = (
             c.seen_before * c.goal.signum(),

@@ -252,6 +252,14 @@ mod tests {
         }
     }
 
+    /// Incisor edges at heights `donor` and `target` of the middle column.
+    fn edges(donor: f32, target: f32) -> Incisors {
+        Incisors {
+            donor: [100.0, donor],
+            target: [100.0, target],
+        }
+    }
+
     #[test]
     fn a_lip_raised_above_the_incisors_uncovers_bare_teeth_and_the_row_stays_put() {
         // The donor's lip covers all but 2 px of its upper teeth (edge at y 48 in its 46 … 54
@@ -277,16 +285,7 @@ mod tests {
         assert_eq!((bare.teeth, bare.cavity), (1.0, 0.0), "{bare:?}");
         assert!(warp.map([100.0, 46.0]).unwrap().teeth < 0.01);
         // A target edge at the donor's row's end (no lip raised over it): no bare teeth.
-        let warp = OpeningWarp::new(
-            &target,
-            &donor,
-            4,
-            Some(Incisors {
-                donor: [100.0, 48.0],
-                target: [100.0, 42.0],
-            }),
-        )
-        .unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, Some(edges(48.0, 42.0))).unwrap();
         assert!((0..20).all(|k| {
             let m = warp.map([100.0, 40.5 + k as f32]).unwrap();
             m.teeth == 0.0 && (k > 1 || (m.at[1] - (46.0 + (k as f32 + 0.5))).abs() < 0.01)
@@ -358,32 +357,14 @@ mod tests {
         // incisors as the donor's), they all stay against the upper lip at their size, and the
         // lower lip borders the cavity, not a repeat of the teeth's lower half.
         let (target, donor) = (mouth(20.0), mouth(8.0));
-        let warp = OpeningWarp::new(
-            &target,
-            &donor,
-            4,
-            Some(Incisors {
-                donor: [100.0, 55.0],
-                target: [100.0, 48.0],
-            }),
-        )
-        .unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, Some(edges(55.0, 48.0))).unwrap();
         let upper = warp.map([100.0, 47.0]).unwrap();
         assert!((upper.at[1] - 53.0).abs() < 0.01, "{upper:?}");
         assert_eq!(upper.cavity, 0.0);
         let above_lower_lip = warp.map([100.0, 58.0]).unwrap();
         assert!(above_lower_lip.cavity > 0.99, "{above_lower_lip:?}");
         // An edge 2 px below the donor's upper lip: 2 px of upper row, 6 px of lower.
-        let warp = OpeningWarp::new(
-            &target,
-            &donor,
-            4,
-            Some(Incisors {
-                donor: [100.0, 48.0],
-                target: [100.0, 42.0],
-            }),
-        )
-        .unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, Some(edges(48.0, 42.0))).unwrap();
         let lower = warp.map([100.0, 55.0]).unwrap();
         assert!((lower.at[1] - 49.0).abs() < 0.01, "{lower:?}");
         assert_eq!(lower.cavity, 0.0);

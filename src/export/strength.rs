@@ -47,7 +47,23 @@ const STEP: f32 = 2.0;
 const CLOSE: f32 = 0.1;
 
 /// The largest constant change added to a cue the mapping does not move (weight units).
-pub const OFFSET: f32 = 0.6;
+pub const OFFSET: f32 = 0.3;
+
+/// The largest constant change added to the raised upper lip (weight units): a posed smile's
+/// AU 10, which shows the upper teeth (the compositor uncovers them under a lip raised above
+/// the incisors' edge). At 0.3 a smile's lip read +0.12…+0.14 on d20 and d12 against the posed
+/// +0.38…+0.47; at 0.6 the nostrils narrow as they do in a real smile (W009's posed happy
+/// clip), where a jaw or lid offset of 0.6 gaped the mouth of an angry edit.
+pub const UPPER_LIP_OFFSET: f32 = 0.6;
+
+/// The largest constant change added to `cue`.
+pub fn offset_cap(cue: &str) -> f32 {
+    if cue == "mouthUpperUp" {
+        UPPER_LIP_OFFSET
+    } else {
+        OFFSET
+    }
+}
 
 /// The most one round changes a constant change by (weight units).
 const OFFSET_STEP: f32 = 0.3;
@@ -258,7 +274,7 @@ pub fn calibrate(
                     let lever = if toward >= MOVED.max(cue.goal.abs() / GAIN.1) {
                         Some(Lever::new(false, 1.0, cue.seen_before))
                     } else if toward > -MOVED {
-                        Some(Lever::new(true, 0.0, cue.seen_before))
+                        Some(Lever::new(true, 0.0, cue.seen_before).capped(offset_cap(&cue.cue)))
                     } else {
                         None
                     };
@@ -306,6 +322,8 @@ pub fn calibrate(
 #[derive(Clone, Copy, Debug)]
 struct Lever {
     offset: bool,
+    /// The largest constant change an offset lever adds.
+    cap: f32,
     /// The lever's value and the read-back there, before the last step.
     before: (f32, f32),
     /// The lever's value now.
@@ -318,17 +336,23 @@ impl Lever {
     fn new(offset: bool, at: f32, seen: f32) -> Self {
         Lever {
             offset,
+            cap: OFFSET,
             before: (at, seen),
             at,
             settled: false,
         }
     }
 
+    /// The lever with an added constant change of at most `cap`.
+    fn capped(self, cap: f32) -> Self {
+        Lever { cap, ..self }
+    }
+
     /// The lever's bounds, in the goal's direction for an offset.
     fn bounds(&self, goal: f32) -> (f32, f32) {
         match (self.offset, goal >= 0.0) {
             (false, _) => GAIN,
-            (true, true) => (0.0, OFFSET),
+            (true, true) => (0.0, self.cap),
             (true, false) => (-OFFSET_TAKEN, 0.0),
         }
     }
