@@ -56,12 +56,15 @@ pub const OFFSET: f32 = 0.3;
 /// clip), where a jaw or lid offset of 0.6 gaped the mouth of an angry edit.
 pub const UPPER_LIP_OFFSET: f32 = 0.6;
 
+/// The largest constant change added to the lower lids' raise (eyeSquint, weight units).
+pub const LID_OFFSET: f32 = 0.6;
+
 /// The largest constant change added to `cue`.
 pub fn offset_cap(cue: &str) -> f32 {
-    if cue == "mouthUpperUp" {
-        UPPER_LIP_OFFSET
-    } else {
-        OFFSET
+    match cue {
+        "mouthUpperUp" => UPPER_LIP_OFFSET,
+        "eyeSquint" => LID_OFFSET,
+        _ => OFFSET,
     }
 }
 
@@ -264,19 +267,18 @@ pub fn calibrate(
                     (cue.seen_before, cue.seen_after) = (seen, seen);
                 }
                 // The mapping's own change is raised where it moves the cue toward the goal (far
-                // enough for the largest gain to reach it); to a cue it leaves (nearly) alone a
-                // constant change is added (a posed smile's raised upper lip); a cue it moves the
-                // other way is its own and stays.
+                // enough for the largest gain to reach it); to any other cue a constant change is
+                // added — one the mapping leaves (nearly) alone (a posed smile's raised upper
+                // lip) or moves the other way (the bundled sad model opens d20's and d12's lids a
+                // little, where a posed sad face narrows them: eyeSquint +0.32…+0.42).
                 let mut moves = asked.iter();
                 levers = Vec::new();
                 cues.retain(|cue| {
                     let toward = moves.next().unwrap_or(&0.0) * cue.goal.signum();
                     let lever = if toward >= MOVED.max(cue.goal.abs() / GAIN.1) {
                         Some(Lever::new(false, 1.0, cue.seen_before))
-                    } else if toward > -MOVED {
-                        Some(Lever::new(true, 0.0, cue.seen_before).capped(offset_cap(&cue.cue)))
                     } else {
-                        None
+                        Some(Lever::new(true, 0.0, cue.seen_before).capped(offset_cap(&cue.cue)))
                     };
                     levers.extend(lever);
                     lever.is_some()
@@ -287,6 +289,9 @@ pub fn calibrate(
                     cue.seen_after = *seen.next().unwrap_or(&0.0);
                     lever.answer(cue);
                 }
+            }
+            for (cue, lever) in cues.iter().zip(&mut levers) {
+                lever.extend(cue, offset_cap(&cue.cue));
             }
             if round == ROUNDS || cues.iter().zip(&levers).all(|(c, l)| l.done(c)) {
                 break;
@@ -390,6 +395,17 @@ impl Lever {
         if self.offset { goal.signum() } else { 1.0 }
     }
 
+    /// A gain lever at its largest gain, still short of the goal, goes on as a constant change
+    /// added on top of that gain (up to `cap`): a lid the mapping narrows too little at twice its
+    /// change narrows further, by the same bounded offset a cue the mapping leaves alone gets.
+    fn extend(&mut self, cue: &CueStrength, cap: f32) {
+        let short = (cue.goal - cue.seen_after) * cue.goal.signum();
+        if self.offset || self.settled || self.at < GAIN.1 || short <= CLOSE * cue.goal.abs() {
+            return;
+        }
+        *self = Lever::new(true, 0.0, cue.seen_after).capped(cap);
+    }
+
     /// One step toward the goal.
     fn step(&mut self, cue: &mut CueStrength) {
         if self.done(cue) {
@@ -470,4 +486,76 @@ fn read_round(
         asked.iter().map(|a| a / n).collect(),
         seen.iter().map(|a| a / n).collect(),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cue(goal: f32, seen: f32) -> CueStrength {
+        CueStrength {
+            cue: "eyeSquint".to_string(),
+            gain: 1.0,
+            offset: 0.0,
+            goal,
+            seen_before: seen,
+            seen_after: seen,
+        }
+    }
+
+    #[test]
+    fn a_gain_at_its_largest_and_still_short_goes_on_as_an_added_change() {
+        let mut c = cue(0.49, 0.14);
+        let mut lever = Lever::new(false, 1.0, c.seen_before);
+        lever.step(&mut c);
+        assert_eq!(c.gain, GAIN.1);
+        // Read at twice the gain: +0.30, still short of +0.49.
+        c.seen_after = 0.30;
+        lever.answer(&mut c);
+        assert_eq!(c.gain, GAIN.1);
+        lever.extend(&c, LID_OFFSET);
+        assert!(!lever.done(&c));
+        lever.step(&mut c);
+        assert_eq!(c.gain, GAIN.1, "the gain stays at its largest");
+        assert!(c.offset > 0.0 && c.offset <= OFFSET_STEP, "{c:?}");
+        // The added change does not move the read-back: taken back, settled, the gain kept.
+        lever.answer(&mut c);
+        assert_eq!((c.gain, c.offset, c.seen_after), (GAIN.1, 0.0, 0.30));
+        assert!(lever.done(&c));
+    }
+
+    #[test]
+    fn a_gain_that_reaches_its_goal_or_was_taken_back_does_not_go_on() {
+        let mut c = cue(0.3, 0.14);
+        let mut lever = Lever::new(false, 1.0, c.seen_before);
+        lever.step(&mut c);
+        c.seen_after = 0.29;
+        lever.answer(&mut c);
+        lever.extend(&c, LID_OFFSET);
+        assert!(!lever.offset && lever.done(&c));
+
+        let mut c = cue(0.49, 0.14);
+        let mut lever = Lever::new(false, 1.0, c.seen_before);
+        lever.step(&mut c);
+        c.seen_after = 0.15;
+        lever.answer(&mut c);
+        assert_eq!(c.gain, 1.0);
+        lever.extend(&c, LID_OFFSET);
+        assert!(!lever.offset && lever.done(&c));
+    }
+
+    #[test]
+    fn the_lids_and_the_upper_lip_may_be_added_more_than_other_cues() {
+        assert_eq!(offset_cap("eyeSquint"), LID_OFFSET);
+        assert_eq!(offset_cap("mouthUpperUp"), UPPER_LIP_OFFSET);
+        assert_eq!(offset_cap("jawOpen"), OFFSET);
+        let mut c = cue(0.37, 0.05);
+        let mut lever = Lever::new(true, 0.0, c.seen_before).capped(offset_cap("eyeSquint"));
+        for seen in [0.12, 0.18, 0.22] {
+            lever.step(&mut c);
+            c.seen_after = seen;
+            lever.answer(&mut c);
+        }
+        assert!(c.offset <= LID_OFFSET + 1e-6 && c.offset > OFFSET, "{c:?}");
+    }
 }
