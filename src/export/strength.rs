@@ -56,7 +56,9 @@ pub const OFFSET: f32 = 0.3;
 /// clip), where a jaw or lid offset of 0.6 gaped the mouth of an angry edit.
 pub const UPPER_LIP_OFFSET: f32 = 0.6;
 
-/// The largest constant change added to the lower lids' raise (eyeSquint, weight units).
+/// The largest constant change added to the lower lids' raise (eyeSquint, weight units): at
+/// 0.3 the sad edits' lids read +0.04…+0.12 against a posed sad face's +0.32…+0.42, at 0.6
+/// +0.17…+0.20 (W009's close-up looked at: narrowed lids, no doubled lid).
 pub const LID_OFFSET: f32 = 0.6;
 
 /// The largest constant change added to `cue`.
@@ -267,19 +269,17 @@ pub fn calibrate(
                     (cue.seen_before, cue.seen_after) = (seen, seen);
                 }
                 // The mapping's own change is raised where it moves the cue toward the goal (far
-                // enough for the largest gain to reach it); to any other cue a constant change is
-                // added — one the mapping leaves (nearly) alone (a posed smile's raised upper
-                // lip) or moves the other way (the bundled sad model opens d20's and d12's lids a
-                // little, where a posed sad face narrows them: eyeSquint +0.32…+0.42).
+                // enough for the largest gain to reach it); a constant change is added to a cue
+                // it leaves (nearly) alone (a posed smile's raised upper lip) or lowers where the
+                // posed face raises it (the bundled sad model opens d20's and d12's lids a little,
+                // where a posed sad face narrows them: eyeSquint +0.32…+0.42); a cue it raises
+                // where the posed face lowers it is its own and stays (the fear model's lid
+                // tightener: taken away, W009 → fearful read surprised on 7 of 10 frames, 6
+                // with it).
                 let mut moves = asked.iter();
                 levers = Vec::new();
                 cues.retain(|cue| {
-                    let toward = moves.next().unwrap_or(&0.0) * cue.goal.signum();
-                    let lever = if toward >= MOVED.max(cue.goal.abs() / GAIN.1) {
-                        Some(Lever::new(false, 1.0, cue.seen_before))
-                    } else {
-                        Some(Lever::new(true, 0.0, cue.seen_before).capped(offset_cap(&cue.cue)))
-                    };
+                    let lever = Lever::for_cue(cue, *moves.next().unwrap_or(&0.0));
                     levers.extend(lever);
                     lever.is_some()
                 });
@@ -289,9 +289,6 @@ pub fn calibrate(
                     cue.seen_after = *seen.next().unwrap_or(&0.0);
                     lever.answer(cue);
                 }
-            }
-            for (cue, lever) in cues.iter().zip(&mut levers) {
-                lever.extend(cue, offset_cap(&cue.cue));
             }
             if round == ROUNDS || cues.iter().zip(&levers).all(|(c, l)| l.done(c)) {
                 break;
@@ -348,6 +345,21 @@ impl Lever {
         }
     }
 
+    /// The lever for a cue whose mapping changes it by `asked` (mean, weight units): a gain
+    /// where the change goes toward the goal far enough for the largest gain to reach it, an
+    /// added change where it is small or goes down against a raised goal, none where it goes up
+    /// against a lowered goal.
+    fn for_cue(cue: &CueStrength, asked: f32) -> Option<Self> {
+        let toward = asked * cue.goal.signum();
+        if toward >= MOVED.max(cue.goal.abs() / GAIN.1) {
+            Some(Lever::new(false, 1.0, cue.seen_before))
+        } else if toward > -MOVED || cue.goal > 0.0 {
+            Some(Lever::new(true, 0.0, cue.seen_before).capped(offset_cap(&cue.cue)))
+        } else {
+            None
+        }
+    }
+
     /// The lever with an added constant change of at most `cap`.
     fn capped(self, cap: f32) -> Self {
         Lever { cap, ..self }
@@ -393,17 +405,6 @@ impl Lever {
     /// +1 where a larger value strengthens the cue toward its goal, −1 where a smaller one does.
     fn direction(&self, goal: f32) -> f32 {
         if self.offset { goal.signum() } else { 1.0 }
-    }
-
-    /// A gain lever at its largest gain, still short of the goal, goes on as a constant change
-    /// added on top of that gain (up to `cap`): a lid the mapping narrows too little at twice its
-    /// change narrows further, by the same bounded offset a cue the mapping leaves alone gets.
-    fn extend(&mut self, cue: &CueStrength, cap: f32) {
-        let short = (cue.goal - cue.seen_after) * cue.goal.signum();
-        if self.offset || self.settled || self.at < GAIN.1 || short <= CLOSE * cue.goal.abs() {
-            return;
-        }
-        *self = Lever::new(true, 0.0, cue.seen_after).capped(cap);
     }
 
     /// One step toward the goal.
@@ -504,44 +505,16 @@ mod tests {
     }
 
     #[test]
-    fn a_gain_at_its_largest_and_still_short_goes_on_as_an_added_change() {
-        let mut c = cue(0.49, 0.14);
-        let mut lever = Lever::new(false, 1.0, c.seen_before);
-        lever.step(&mut c);
-        assert_eq!(c.gain, GAIN.1);
-        // Read at twice the gain: +0.30, still short of +0.49.
-        c.seen_after = 0.30;
-        lever.answer(&mut c);
-        assert_eq!(c.gain, GAIN.1);
-        lever.extend(&c, LID_OFFSET);
-        assert!(!lever.done(&c));
-        lever.step(&mut c);
-        assert_eq!(c.gain, GAIN.1, "the gain stays at its largest");
-        assert!(c.offset > 0.0 && c.offset <= OFFSET_STEP, "{c:?}");
-        // The added change does not move the read-back: taken back, settled, the gain kept.
-        lever.answer(&mut c);
-        assert_eq!((c.gain, c.offset, c.seen_after), (GAIN.1, 0.0, 0.30));
-        assert!(lever.done(&c));
-    }
-
-    #[test]
-    fn a_gain_that_reaches_its_goal_or_was_taken_back_does_not_go_on() {
-        let mut c = cue(0.3, 0.14);
-        let mut lever = Lever::new(false, 1.0, c.seen_before);
-        lever.step(&mut c);
-        c.seen_after = 0.29;
-        lever.answer(&mut c);
-        lever.extend(&c, LID_OFFSET);
-        assert!(!lever.offset && lever.done(&c));
-
-        let mut c = cue(0.49, 0.14);
-        let mut lever = Lever::new(false, 1.0, c.seen_before);
-        lever.step(&mut c);
-        c.seen_after = 0.15;
-        lever.answer(&mut c);
-        assert_eq!(c.gain, 1.0);
-        lever.extend(&c, LID_OFFSET);
-        assert!(!lever.offset && lever.done(&c));
+    fn a_cue_the_mapping_moves_against_a_raised_goal_gets_an_added_change() {
+        let raised = cue(0.37, 0.05);
+        assert!(!Lever::for_cue(&raised, 0.3).unwrap().offset);
+        let against = Lever::for_cue(&raised, -0.1).unwrap();
+        assert!(against.offset && against.cap == LID_OFFSET);
+        assert!(Lever::for_cue(&raised, 0.0).unwrap().offset);
+        // A lowered goal the mapping raises (fear's lid tightener) stays the mapping's own.
+        let lowered = cue(-0.125, 0.09);
+        assert!(Lever::for_cue(&lowered, 0.2).is_none());
+        assert!(Lever::for_cue(&lowered, 0.0).unwrap().offset);
     }
 
     #[test]

@@ -110,15 +110,15 @@ impl SegmentStrength {
     }
 
     /// The cues as text: `browInnerUp ×1.60 (posed +0.61, read +0.19 → +0.55)`, an added
-    /// change as `mouthUpperUp +0.30`, both as `eyeSquint ×2.00 +0.20`.
+    /// change as `mouthUpperUp +0.30`.
     pub fn describe(&self) -> String {
         self.cues
             .iter()
             .map(|c| {
-                let lever = match (c.gain != 1.0, c.offset != 0.0) {
-                    (true, true) => format!("×{:.2} {:+.2}", c.gain, c.offset),
-                    (false, true) => format!("{:+.2}", c.offset),
-                    _ => format!("×{:.2}", c.gain),
+                let lever = if c.offset != 0.0 {
+                    format!("{:+.2}", c.offset)
+                } else {
+                    format!("×{:.2}", c.gain)
                 };
                 format!(
                     "{} {lever} (posed {:+.2}, read {:+.2} → {:+.2})",
