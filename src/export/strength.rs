@@ -58,8 +58,9 @@ pub const UPPER_LIP_OFFSET: f32 = 0.6;
 
 /// The largest constant change added to the lower lids' raise (eyeSquint, weight units): at
 /// 0.3 the sad edits' lids read +0.04…+0.12 against a posed sad face's +0.32…+0.42, at 0.6
-/// +0.17…+0.20 (W009's close-up looked at: narrowed lids, no doubled lid).
-pub const LID_OFFSET: f32 = 0.6;
+/// +0.17…+0.20, at 0.8 W009's +0.23 (her close-up looked at: narrowed lids, the irises showing,
+/// no doubled lid).
+pub const LID_OFFSET: f32 = 0.8;
 
 /// The largest constant change added to `cue`.
 pub fn offset_cap(cue: &str) -> f32 {
