@@ -53,7 +53,8 @@ pub const OFFSET: f32 = 0.3;
 /// AU 10, which shows the upper teeth (the compositor uncovers them under a lip raised above
 /// the incisors' edge). At 0.3 a smile's lip read +0.12…+0.14 on d20 and d12 against the posed
 /// +0.38…+0.47; at 0.6 the nostrils narrow as they do in a real smile (W009's posed happy
-/// clip), where a jaw or lid offset of 0.6 gaped the mouth of an angry edit.
+/// clip), where a jaw offset of 0.6 gaped the mouth of d20's angry edit (every other cue but
+/// the lids stays at [`OFFSET`]).
 pub const UPPER_LIP_OFFSET: f32 = 0.6;
 
 /// The largest constant change added to the lower lids' raise (eyeSquint, weight units): at
