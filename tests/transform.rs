@@ -29,14 +29,18 @@ fn segment(start: usize, end: usize, to: &str, intensity: f32) -> Segment {
     }
 }
 
-/// The exact minimiser of `‖x − a‖² + α‖B(x − s)‖²` on [0, 1]ⁿ by enumeration: every split of
-/// the variables into at-0, at-1 and free, the free ones solved from their normal equations,
-/// the best point that respects the bounds kept. Independent of the solver under test.
-fn brute_force(b: &[Vec<f64>], alpha: f64, a: &[f64], s: &[f64]) -> Vec<f64> {
+/// The exact minimiser of `Σ wᵢ(xᵢ − aᵢ)² + α‖B(x − s)‖²` on [0, 1]ⁿ by enumeration: every
+/// split of the variables into at-0, at-1 and free, the free ones solved from their normal
+/// equations, the best point that respects the bounds kept. Independent of the solver under test.
+fn brute_force(b: &[Vec<f64>], alpha: f64, costs: &[f64], a: &[f64], s: &[f64]) -> Vec<f64> {
     let n = a.len();
-    // H = 2(I + α BᵀB), linear term c = −2a − 2α BᵀB s; f(x) = ½xᵀHx + cᵀx + const.
-    let mut h = nalgebra::DMatrix::<f64>::identity(n, n) * 2.0;
-    let mut c = nalgebra::DVector::<f64>::from_iterator(n, a.iter().map(|x| -2.0 * x));
+    // H = 2(W + α BᵀB), linear term c = −2Wa − 2α BᵀB s; f(x) = ½xᵀHx + cᵀx + const.
+    let mut h = nalgebra::DMatrix::<f64>::from_diagonal(&nalgebra::DVector::from_iterator(
+        n,
+        costs.iter().map(|w| 2.0 * w),
+    ));
+    let mut c =
+        nalgebra::DVector::<f64>::from_iterator(n, a.iter().zip(costs).map(|(x, w)| -2.0 * w * x));
     for row in b {
         let bs: f64 = row.iter().zip(s).map(|(x, y)| x * y).sum();
         for i in 0..n {
@@ -96,8 +100,23 @@ fn the_qp_agrees_with_an_exact_reference_on_small_cases() {
             .collect();
         let a: Vec<f64> = (0..n).map(|_| rng.uniform() * 1.6 - 0.3).collect();
         let s: Vec<f64> = (0..n).map(|_| rng.uniform()).collect();
-        let got = LipQp::new(b.clone(), alpha).solve(&a, &s).unwrap();
-        let want = brute_force(&b, alpha, &a, &s);
+        // Every other case with a cost per weight (the articulation term's dear shapes).
+        let costs: Vec<f64> = (0..n)
+            .map(|_| {
+                if case % 4 < 2 {
+                    1.0
+                } else {
+                    [1.0, 10.0, 100.0][(rng.uniform() * 2.999) as usize]
+                }
+            })
+            .collect();
+        let problem = if case % 4 < 2 {
+            LipQp::new(b.clone(), alpha)
+        } else {
+            LipQp::with_costs(b.clone(), alpha, costs.clone())
+        };
+        let got = problem.solve(&a, &s).unwrap();
+        let want = brute_force(&b, alpha, &costs, &a, &s);
         for (x, y) in got.iter().zip(&want) {
             assert!((0.0..=1.0).contains(x), "bounds: {x}");
             worst = worst.max((x - y).abs());

@@ -12,7 +12,7 @@ pub mod timeline;
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 
-use crate::face::rig::Rig;
+use crate::face::rig::{self, Rig};
 use crate::face::topology::{
     INNER_LIP_LOWER, INNER_LIP_UPPER, OUTER_LIP_LOWER, OUTER_LIP_UPPER, Template,
 };
@@ -71,10 +71,15 @@ pub fn key_rows(rig: &Rig, key_vertices: &[usize]) -> Vec<Vec<f64>> {
     rows
 }
 
+/// Changes whenever the transformation itself changes what it makes of the same inputs, so
+/// curves cached by an older build are made again.
+const CURVES_REVISION: &str = "dear non-articulating shapes, lids kept open (2026-12-19)";
+
 /// The fingerprint of everything the transformed curves depend on: the segments, the
 /// transformation settings, the models and the tracked performance.
 pub fn fingerprint(project: &Project, models: &ModelSet) -> String {
     let mut h = Sha256::new();
+    h.update(CURVES_REVISION);
     h.update(ron::ser::to_string(&project.segments).unwrap_or_default());
     h.update(ron::ser::to_string(&project.transform).unwrap_or_default());
     h.update(ron::ser::to_string(&project.strength).unwrap_or_default());
@@ -251,6 +256,48 @@ pub const CLOSURE_RAMP_CM: (f64, f64) = (0.4, 1.5);
 /// The articulation term may narrow the speech's opening to this fraction, never close it.
 pub const NARROWEST_OPENING: f64 = 0.25;
 
+/// Shapes that move the lips but do not articulate speech: the mouth corners' pulls, the
+/// dimples, the cheeks and the nose. Under the articulation term they cost
+/// [`NON_ARTICULATING_COST`] times as much to move away from the target, so the key vertices'
+/// correction goes to the jaw and the lips' own raise, lowering, roll, press, pucker and funnel —
+/// with equal costs the solver spread it over every shape and pulled a disgusted mouth's corners
+/// into a smile and dimples that neither the speech nor the expression holds.
+pub const NON_ARTICULATING: [&str; 17] = [
+    "mouthSmileLeft",
+    "mouthSmileRight",
+    "mouthDimpleLeft",
+    "mouthDimpleRight",
+    "mouthStretchLeft",
+    "mouthStretchRight",
+    "mouthFrownLeft",
+    "mouthFrownRight",
+    "mouthLeft",
+    "mouthRight",
+    "cheekPuff",
+    "cheekSquintLeft",
+    "cheekSquintRight",
+    "noseSneerLeft",
+    "noseSneerRight",
+    "mouthShrugUpper",
+    "mouthShrugLower",
+];
+
+/// How much dearer a [`NON_ARTICULATING`] shape is to move than the others (articulation term).
+/// At 30 W009 → disgusted reads happy on 1 of 10 frames (7 at 1); at 100 d20 → surprised's
+/// mouth interior changed colour more from frame to frame than the source's (5.42 against 5.37).
+pub const NON_ARTICULATING_COST: f64 = 30.0;
+
+/// The cost of moving each weight away from its target under a lip term.
+fn shape_costs(lip: LipTerm) -> Vec<f64> {
+    rig::ARKIT
+        .iter()
+        .map(|name| match lip {
+            LipTerm::Articulation if NON_ARTICULATING.contains(name) => NON_ARTICULATING_COST,
+            _ => 1.0,
+        })
+        .collect()
+}
+
 /// Eq. 6 for one subject: the subject's key-vertex rows and the settings, ready to transform
 /// segments.
 pub struct Transformer {
@@ -266,6 +313,8 @@ pub struct Transformer {
     sides: Vec<f64>,
     /// The lids' aperture per weight, for keeping blinks.
     lids: Option<LidRows>,
+    /// Each eye's neutral lid aperture (cm), with [`LidRows`] the aperture at any weights.
+    lid_neutral: [f64; 2],
 }
 
 impl Transformer {
@@ -297,13 +346,14 @@ impl Transformer {
             })
             .collect();
         Transformer {
-            problem: LipQp::new(rows.clone(), settings.alpha),
+            problem: LipQp::with_costs(rows.clone(), settings.alpha, shape_costs(settings.lip)),
             window: settings.window,
             lip: settings.lip,
             inner: row_y(13).zip(row_y(14)),
             sides,
             rows,
             lids: lid_rows(&rig),
+            lid_neutral: lid_neutral(&rig),
         }
     }
 
@@ -456,6 +506,7 @@ impl Transformer {
                 let mut solved = solved;
                 if let Some(lids) = &self.lids {
                     keep_blinks(lids, &v, &mut solved);
+                    keep_lids_open(lids, self.lid_neutral, &v, &mut solved);
                 }
                 let e = timeline::envelope(segment, i);
                 let out = v
@@ -522,6 +573,61 @@ pub const BLINK: (f64, f64) = (0.3, 0.6);
 /// Per eye (subject's left, right): its eyeBlink slot and the lid aperture's change per unit of
 /// each weight (upper minus lower lid mid-point height, 386 − 374 and 159 − 145, cm).
 type LidRows = [(usize, Vec<f64>); 2];
+
+/// An expression may narrow an open eye to this share of the source's lid aperture on the rig,
+/// no further. Real posed faces keep most of theirs: W009's posed sad, angry, disgusted and
+/// happy clips (MEAD) hold 0.84–1.05 of her neutral speech's aperture on average and at least
+/// 0.70 on nine frames in ten (MediaPipe's Face Landmarker, lid mid-points over the eye corners'
+/// distance), where our edits of d20 held a third of his: slits under the lowered brows. The
+/// image narrows more than the rig where the fitted lids sit outside the visible opening (the
+/// eye layer's lid bands follow the lids; d20 → sad: 0.69 of the rig's aperture, 0.35 of the
+/// image's); at 0.7 d20 → sad keeps 0.51 of his, W009 → sad 0.82 (her posed sad 0.84); at 0.8
+/// W009's sad read sad on 5 of 10 frames instead of 7.
+pub const NARROWEST_LIDS: f64 = 0.7;
+
+/// The lid shapes that give back an eye's narrowing below [`NARROWEST_LIDS`], first to last.
+const NARROWING_LIDS: [&str; 3] = ["eyeBlink", "eyeSquint", "cheekSquint"];
+
+/// Each eye's lid aperture on the rig's neutral (cm; the mid-points of [`LidRows`]).
+fn lid_neutral(rig: &Rig) -> [f64; 2] {
+    [(386, 374), (159, 145)]
+        .map(|(upper, lower)| f64::from(rig.neutral[upper][1] - rig.neutral[lower][1]))
+}
+
+/// The lid aperture of a rig eye (cm): `neutral` plus each weight's change.
+fn aperture(neutral: f64, rows: &[f64], w: &[f64]) -> f64 {
+    neutral + rows.iter().zip(w).map(|(a, x)| a * x).sum::<f64>()
+}
+
+/// An open eye stays open: where the expression narrows a source eye's lid aperture below
+/// [`NARROWEST_LIDS`] of the source's, its blink, squint and cheek raise (in that order) give
+/// back their narrowing, as far as that reaches; the brows keep theirs. A closing source eye
+/// (a blink, [`keep_blinks`]) is left to its blink.
+fn keep_lids_open(lids: &LidRows, neutral: [f64; 2], source: &[f64], out: &mut [f64]) {
+    for ((side, (blink, rows)), neutral) in ["Left", "Right"].into_iter().zip(lids).zip(neutral) {
+        if source.get(*blink).is_none_or(|&b| b >= BLINK.0) {
+            continue;
+        }
+        let wanted = NARROWEST_LIDS * aperture(neutral, rows, source);
+        let mut short = wanted - aperture(neutral, rows, out);
+        for lid in NARROWING_LIDS {
+            if short <= 0.0 {
+                break;
+            }
+            let Some(k) = crate::face::rig::index(&format!("{lid}{side}")) else {
+                continue;
+            };
+            // What this shape's change over the source closes (its row is negative then).
+            let narrowing = -rows[k] * (out[k] - source[k]);
+            if narrowing <= 0.0 {
+                continue;
+            }
+            let back = (short / narrowing).min(1.0);
+            out[k] -= back * (out[k] - source[k]);
+            short -= back * narrowing;
+        }
+    }
+}
 
 /// The rig's [`LidRows`]; none without an eyeBlink slot.
 fn lid_rows(rig: &Rig) -> Option<LidRows> {
@@ -643,5 +749,60 @@ mod tests {
             }
             assert!(out[k("eyeBlinkLeft")] >= blink && out[k("eyeBlinkLeft")] <= 1.0);
         }
+    }
+
+    #[test]
+    fn a_squint_narrows_an_open_eye_to_the_floor_and_no_further_and_the_brows_keep_theirs() {
+        let rig = Rig::canonical(&Template::bundled());
+        let (lids, neutral) = (lid_rows(&rig).unwrap(), lid_neutral(&rig));
+        let k = |n: &str| crate::face::rig::index(n).unwrap();
+        let open = |w: &[f64]| [0, 1].map(|e| aperture(neutral[e], &lids[e].1, w));
+        assert!(
+            neutral.iter().all(|&a| a > 0.3),
+            "open neutral lids: {neutral:?}"
+        );
+        let source = vec![0.0; 52];
+        let mut wanted = source.clone();
+        for (n, w) in [
+            ("browDownLeft", 0.5),
+            ("browDownRight", 0.5),
+            ("eyeSquintLeft", 1.0),
+            ("eyeSquintRight", 1.0),
+            ("eyeBlinkLeft", 0.4),
+            ("eyeBlinkRight", 0.4),
+        ] {
+            wanted[k(n)] = w;
+        }
+        let (before, asked) = (open(&source), open(&wanted));
+        for e in 0..2 {
+            assert!(
+                asked[e] < NARROWEST_LIDS * before[e],
+                "the target closes the eye: {asked:?}"
+            );
+        }
+        let mut out = wanted.clone();
+        keep_lids_open(&lids, neutral, &source, &mut out);
+        let after = open(&out);
+        for e in 0..2 {
+            assert!(
+                (after[e] - NARROWEST_LIDS * before[e]).abs() < 1e-9,
+                "eye {e}: {after:?} of {before:?}"
+            );
+        }
+        // The brows keep their change; the blink gives back first.
+        assert_eq!(out[k("browDownLeft")], 0.5);
+        assert!(out[k("eyeBlinkLeft")] < 0.4 && out[k("eyeSquintLeft")] > out[k("eyeBlinkLeft")]);
+        // A narrowing within the floor, and a closing source eye, are left alone.
+        let mut mild = source.clone();
+        mild[k("eyeSquintLeft")] = 0.05;
+        let mut out = mild.clone();
+        keep_lids_open(&lids, neutral, &source, &mut out);
+        assert_eq!(out, mild);
+        let mut blinking = source.clone();
+        blinking[k("eyeBlinkLeft")] = BLINK.0;
+        blinking[k("eyeBlinkRight")] = BLINK.0;
+        let mut out = wanted.clone();
+        keep_lids_open(&lids, neutral, &blinking, &mut out);
+        assert_eq!(out, wanted);
     }
 }

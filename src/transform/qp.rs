@@ -1,6 +1,7 @@
 //! The per-frame problem of Eq. 6, a box-constrained least squares:
-//! `min ‖v − a‖² + α ‖B̄ (v − v_src) − o‖²  s.t. 0 ≤ v ≤ 1`, solved by clarabel (o = 0 in the
-//! paper; the articulation lip term lets the key vertices carry the expression's offset o).
+//! `min Σ cᵢ (vᵢ − aᵢ)² + α ‖B̄ (v − v_src) − o‖²  s.t. 0 ≤ v ≤ 1`, solved by clarabel (o = 0
+//! and every cᵢ = 1 in the paper; the articulation lip term lets the key vertices carry the
+//! expression's offset o and makes the shapes that do not articulate dearer to move).
 //!
 //! Clarabel gets the lifted form (`../shared/reference/stack.md` §5): variables `[v; r]` with
 //! `r = B̄ v − B̄ v_src` as equality rows, so the quadratic term is diagonal (2 for v, 2α for r)
@@ -21,6 +22,8 @@ pub struct LipQp {
     rows: Vec<Vec<f64>>,
     weights: usize,
     alpha: f64,
+    /// The cost cᵢ of moving each weight away from its target.
+    costs: Vec<f64>,
     /// The quadratic term P and constraint matrix A of the lifted form.
     p: CscMatrix<f64>,
     a: CscMatrix<f64>,
@@ -32,18 +35,27 @@ pub struct LipQp {
 pub struct QpError(pub String);
 
 impl LipQp {
-    /// The problem for key-vertex rows `rows` (each `weights` long) and lip weight `alpha`.
+    /// The problem for key-vertex rows `rows` (each `weights` long) and lip weight `alpha`,
+    /// every weight moved at the same cost (the paper's Eq. 6).
     pub fn new(rows: Vec<Vec<f64>>, alpha: f64) -> Self {
         let n = rows.first().map_or(0, Vec::len);
+        Self::with_costs(rows, alpha, vec![1.0; n])
+    }
+
+    /// [`LipQp::new`] with a cost per weight (`costs[i] > 0`) for moving it away from its
+    /// target: a dear shape gives way to the others when the key vertices need a correction.
+    pub fn with_costs(rows: Vec<Vec<f64>>, alpha: f64, costs: Vec<f64>) -> Self {
+        let n = rows.first().map_or(0, Vec::len);
         let m = rows.len();
-        // Objective ½ zᵀPz + qᵀz over z = [v; r]: P = diag(2, …, 2, 2α, …, 2α).
+        assert_eq!(costs.len(), n, "one cost per weight");
+        // Objective ½ zᵀPz + qᵀz over z = [v; r]: P = diag(2c, 2α, …, 2α).
         let p = CscMatrix::new(
             n + m,
             n + m,
             (0..=n + m).collect(),
             (0..n + m).collect(),
             (0..n + m)
-                .map(|i| if i < n { 2.0 } else { 2.0 * alpha })
+                .map(|i| if i < n { 2.0 * costs[i] } else { 2.0 * alpha })
                 .collect(),
         );
         // Rows: m equalities B̄v − r = B̄·source (zero cone), then v ≤ 1 and −v ≤ 0 (nonnegative).
@@ -71,6 +83,7 @@ impl LipQp {
             rows,
             weights: n,
             alpha,
+            costs,
             p,
             a,
         }
@@ -83,7 +96,7 @@ impl LipQp {
     }
 
     /// [`LipQp::solve`] with the key vertices held at those of `source` moved by `offset`
-    /// (one value per row of B̄, cm): `min ‖v − a‖² + α ‖B̄ v − (B̄ v_src + offset)‖²`.
+    /// (one value per row of B̄, cm): `min Σ cᵢ (vᵢ − aᵢ)² + α ‖B̄ v − (B̄ v_src + offset)‖²`.
     pub fn solve_offset(
         &self,
         a: &[f64],
@@ -98,8 +111,12 @@ impl LipQp {
         if m == 0 || self.alpha == 0.0 {
             return Ok(a.iter().map(|x| x.clamp(0.0, 1.0)).collect());
         }
-        // q = [−2a; 0].
-        let mut q: Vec<f64> = a.iter().map(|x| -2.0 * x).collect();
+        // q = [−2ca; 0].
+        let mut q: Vec<f64> = a
+            .iter()
+            .zip(&self.costs)
+            .map(|(x, c)| -2.0 * c * x)
+            .collect();
         q.resize(n + m, 0.0);
         let mut b: Vec<f64> = self
             .rows
