@@ -73,7 +73,7 @@ pub fn key_rows(rig: &Rig, key_vertices: &[usize]) -> Vec<Vec<f64>> {
 
 /// Changes whenever the transformation itself changes what it makes of the same inputs, so
 /// curves cached by an older build are made again.
-const CURVES_REVISION: &str = "dear non-articulating shapes, lids kept open (2026-12-19)";
+const CURVES_REVISION: &str = "dear non-articulating shapes, lids kept open by a lift (2026-12-23)";
 
 /// The fingerprint of everything the transformed curves depend on: the segments, the
 /// transformation settings, the models and the tracked performance.
@@ -585,9 +585,18 @@ type LidRows = [(usize, Vec<f64>); 2];
 /// W009's sad read sad on 5 of 10 frames instead of 7.
 pub const NARROWEST_LIDS: f64 = 0.7;
 
-/// The lid shapes that give back an eye's narrowing below [`NARROWEST_LIDS`], first to last.
+/// The lid shapes that give back an eye's narrowing below [`NARROWEST_LIDS`], first to last;
+/// between the blink and the squint the upper lid is lifted ([`LID_LIFT`]).
 const NARROWING_LIDS: [&str; 3] = ["eyeBlink", "eyeSquint", "cheekSquint"];
 
+/// The most eyeWide (weight) that lifts the upper lid of an eye the expression narrows below
+/// [`NARROWEST_LIDS`], so that its squint keeps the lower lid's raise: a real squint raises the
+/// lower lid and the cheek and keeps most of the aperture (W009's posed sad reads eyeSquint +0.40
+/// at 0.84 of her neutral aperture), where the rig's squint also lowers the upper lid, and giving
+/// the squint back took the cue with it. With the lift W009 → sad reads eyeSquint +0.22 (+0.18
+/// without; P(sad) 0.65 → 0.70), d20 → sad +0.15 (+0.12), d20 → happy +0.13 (+0.08); the lift
+/// used averages 0.09 on W009 → sad, at most 0.15, and the eyeWide read-back does not move.
+pub const LID_LIFT: f64 = 0.5;
 /// Each eye's lid aperture on the rig's neutral (cm; the mid-points of [`LidRows`]).
 fn lid_neutral(rig: &Rig) -> [f64; 2] {
     [(386, 374), (159, 145)]
@@ -600,8 +609,9 @@ fn aperture(neutral: f64, rows: &[f64], w: &[f64]) -> f64 {
 }
 
 /// An open eye stays open: where the expression narrows a source eye's lid aperture below
-/// [`NARROWEST_LIDS`] of the source's, its blink, squint and cheek raise (in that order) give
-/// back their narrowing, as far as that reaches; the brows keep theirs. A closing source eye
+/// [`NARROWEST_LIDS`] of the source's, its blink gives back its narrowing, the upper lid is
+/// lifted ([`LID_LIFT`]), then its squint and cheek raise give back theirs, as far as that
+/// reaches; the brows keep theirs. A closing source eye
 /// (a blink, [`keep_blinks`]) is left to its blink.
 fn keep_lids_open(lids: &LidRows, neutral: [f64; 2], source: &[f64], out: &mut [f64]) {
     for ((side, (blink, rows)), neutral) in ["Left", "Right"].into_iter().zip(lids).zip(neutral) {
@@ -610,11 +620,17 @@ fn keep_lids_open(lids: &LidRows, neutral: [f64; 2], source: &[f64], out: &mut [
         }
         let wanted = NARROWEST_LIDS * aperture(neutral, rows, source);
         let mut short = wanted - aperture(neutral, rows, out);
-        for lid in NARROWING_LIDS {
+        let slot = |name: &str| rig::index(&format!("{name}{side}"));
+        for (n, lid) in NARROWING_LIDS.into_iter().enumerate() {
+            if n == 1
+                && let Some(wide) = slot("eyeWide").filter(|&k| rows[k] > 0.0)
+            {
+                lift_lid(rows[wide], &mut out[wide], &mut short);
+            }
             if short <= 0.0 {
                 break;
             }
-            let Some(k) = crate::face::rig::index(&format!("{lid}{side}")) else {
+            let Some(k) = slot(lid) else {
                 continue;
             };
             // What this shape's change over the source closes (its row is negative then).
@@ -627,6 +643,17 @@ fn keep_lids_open(lids: &LidRows, neutral: [f64; 2], source: &[f64], out: &mut [
             short -= back * narrowing;
         }
     }
+}
+
+/// Raises an eyeWide weight `wide` (opening `opens` cm per unit) towards [`LID_LIFT`] to make
+/// up the aperture an eye is `short` of, and takes what it made up off `short`.
+fn lift_lid(opens: f64, wide: &mut f64, short: &mut f64) {
+    if *short <= 0.0 {
+        return;
+    }
+    let add = (*short / opens).min((LID_LIFT - *wide).max(0.0));
+    *wide += add;
+    *short -= add * opens;
 }
 
 /// The rig's [`LidRows`]; none without an eyeBlink slot.
@@ -752,7 +779,8 @@ mod tests {
     }
 
     #[test]
-    fn a_squint_narrows_an_open_eye_to_the_floor_and_no_further_and_the_brows_keep_theirs() {
+    fn a_squint_narrows_an_open_eye_to_the_floor_and_no_further_lifting_the_upper_lid_and_the_brows_keep_theirs()
+     {
         let rig = Rig::canonical(&Template::bundled());
         let (lids, neutral) = (lid_rows(&rig).unwrap(), lid_neutral(&rig));
         let k = |n: &str| crate::face::rig::index(n).unwrap();
@@ -789,9 +817,21 @@ mod tests {
                 "eye {e}: {after:?} of {before:?}"
             );
         }
-        // The brows keep their change; the blink gives back first.
+        // The brows keep their change; the blink gives back first, then the upper lid lifts
+        // (at most LID_LIFT), and only then does the squint give back.
         assert_eq!(out[k("browDownLeft")], 0.5);
-        assert!(out[k("eyeBlinkLeft")] < 0.4 && out[k("eyeSquintLeft")] > out[k("eyeBlinkLeft")]);
+        let (blink, lift, squint) = (
+            out[k("eyeBlinkLeft")],
+            out[k("eyeWideLeft")],
+            out[k("eyeSquintLeft")],
+        );
+        assert!(lift > 0.0 && lift <= LID_LIFT + 1e-12, "lift {lift}");
+        assert_eq!(blink, 0.0, "the blink gives back before the lid lifts");
+        if lift < LID_LIFT - 1e-9 {
+            assert_eq!(squint, 1.0, "a lift within its bound leaves the squint");
+        } else {
+            assert!(squint < 1.0 && squint > 0.0, "squint {squint}");
+        }
         // A narrowing within the floor, and a closing source eye, are left alone.
         let mut mild = source.clone();
         mild[k("eyeSquintLeft")] = 0.05;
