@@ -6,7 +6,8 @@
 //! so an edit to neutral takes a posed expression away): intensity 1 then means at least a posed
 //! expression on this face, whatever the face's proportions, the rig's reach and the compositing
 //! lose on it, and intensity 0.5 half of it. A cue whose read-back does not answer a raised gain
-//! keeps the gain before (a change the face reader cannot see is not pushed further). The result
+//! keeps the gain before (a change the face reader cannot see is not pushed further). A smile
+//! the source holds beyond the target's posed one ([`posed_smile`]) is taken down to it. The result
 //! is kept in the project ([`SegmentStrength`]) and applied by the transformation, so preview and
 //! export agree.
 
@@ -21,7 +22,7 @@ use crate::composite::FaceCompositor;
 use crate::face::blendshapes::BlendshapeNet;
 use crate::face::check::reindex;
 use crate::fit::Presence;
-use crate::mapping::posed::posed_change_between;
+use crate::mapping::posed::{posed_change_between, posed_smile};
 use crate::mapping::{Expression, ModelSet};
 use crate::project::Project;
 use crate::project::strength::{CueStrength, SegmentStrength, SlotStrength, tracked_fingerprint};
@@ -231,6 +232,8 @@ pub fn calibrate(
         if samples.is_empty() {
             continue;
         }
+        let mut goals = goals;
+        goals.extend(held_smile(target, &goals, &samples));
         let mut cues: Vec<CueStrength> = goals
             .iter()
             .map(|&(cue, goal)| CueStrength {
@@ -317,6 +320,29 @@ pub fn calibrate(
         project.strength.push(s);
     }
     Ok(done)
+}
+
+/// A source smiling at least this much (read-back, mean of the calibration frames) beyond the
+/// target's posed smile ([`posed_smile`]) has that smile taken away.
+pub const HELD_SMILE: f32 = 0.05;
+
+/// The goal that takes a smile the source holds beyond the target's posed one away
+/// (`("mouthSmile", −excess)`), where `goals` have none of their own for the smile.
+fn held_smile(
+    target: Expression,
+    goals: &[(&'static str, f32)],
+    samples: &[Sample],
+) -> Option<(&'static str, f32)> {
+    let level = posed_smile(target)?;
+    if samples.is_empty() || goals.iter().any(|(cue, _)| *cue == "mouthSmile") {
+        return None;
+    }
+    let held = samples
+        .iter()
+        .map(|s| cue_of("mouthSmile", &s.reading))
+        .sum::<f32>()
+        / samples.len() as f32;
+    (held - level >= HELD_SMILE).then_some(("mouthSmile", level - held))
 }
 
 /// How the calibration moves one cue: its gain on the mapping's change, or a constant change
@@ -494,6 +520,39 @@ fn read_round(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn smiling(smile: f32) -> Sample {
+        let mut reading = [0.0f32; 52];
+        for name in ["mouthSmileLeft", "mouthSmileRight"] {
+            reading[crate::face::rig::index(name).unwrap()] = smile;
+        }
+        Sample {
+            index: 0,
+            image: RgbImage::new(1, 1),
+            reading,
+        }
+    }
+
+    #[test]
+    fn a_smile_held_beyond_the_targets_posed_one_is_taken_down_to_it() {
+        let samples = [smiling(0.30), smiling(0.36)];
+        let sad = posed_change_between(Expression::Neutral, Expression::Sad);
+        let (cue, goal) = held_smile(Expression::Sad, &sad, &samples).unwrap();
+        assert_eq!(cue, "mouthSmile");
+        assert!((goal + 0.33).abs() < 1e-6, "goal {goal}");
+        // Down to the target's own posed smile, not to none.
+        let fear = posed_change_between(Expression::Neutral, Expression::Fearful);
+        let (_, goal) = held_smile(Expression::Fearful, &fear, &samples).unwrap();
+        assert!((goal + 0.11).abs() < 1e-6, "goal {goal}");
+        // A smile within reach of the posed one, a happy target and goals with a smile of
+        // their own (an edit away from happy) are left alone.
+        assert!(held_smile(Expression::Fearful, &fear, &[smiling(0.25)]).is_none());
+        let happy = posed_change_between(Expression::Neutral, Expression::Happy);
+        assert!(held_smile(Expression::Happy, &happy, &samples).is_none());
+        let away = posed_change_between(Expression::Happy, Expression::Sad);
+        assert!(held_smile(Expression::Sad, &away, &samples).is_none());
+        assert!(held_smile(Expression::Sad, &sad, &[]).is_none());
+    }
 
     fn cue(goal: f32, seen: f32) -> CueStrength {
         CueStrength {
