@@ -636,6 +636,50 @@ fn an_edit_away_from_an_expression_is_calibrated_to_take_the_posed_change_away()
     }
 }
 
+/// A smile the source holds beyond the target's posed one, on the bundled demo clip (the
+/// astronaut smiles throughout), edited "from neutral" to sad: the calibration adds the smile as
+/// a cue to take down to a posed sad face's (W009's reads 0.00), and the export's read-back shows
+/// it going (measured 0.90 → 0.17), with the sad brows and lids still coming.
+#[test]
+fn a_smile_the_source_holds_is_taken_down_for_a_target_that_does_not_smile() {
+    use moodshift::export::readback::{VideoReading, check};
+    use moodshift::export::strength::HELD_SMILE;
+    use moodshift::face::blendshapes::BlendshapeNet;
+    use moodshift::mapping::Expression;
+    use moodshift::mapping::posed::posed_smile;
+    let dir = tempfile::tempdir().unwrap();
+    let clip = moodshift::samples::demo_clip();
+    let (video, path, out) = exported_whole(dir.path(), &clip, "neutral", "sad", true);
+    let project = Project::load(&path).unwrap();
+    let strength = &project.strength[0];
+    eprintln!("{}", strength.describe());
+    let smile = strength
+        .cues
+        .iter()
+        .find(|c| c.cue == "mouthSmile")
+        .expect("the held smile is a cue");
+    let level = posed_smile(Expression::Sad).unwrap();
+    assert!(smile.goal <= -HELD_SMILE, "{smile:?}");
+    assert!(smile.offset < 0.0, "taken away: {smile:?}");
+    let net = BlendshapeNet::load().unwrap();
+    let never = AtomicBool::new(false);
+    let input = VideoReading::of(&video, &net, &|_, _| {}, &never).unwrap();
+    let output = VideoReading::of(&out, &net, &|_, _| {}, &never).unwrap();
+    let span = &check(&input, &output, Some(&project))[0];
+    let cue = |name: &str| span.cues.iter().find(|c| c.cue == name).unwrap();
+    let c = cue("mouthSmile");
+    eprintln!(
+        "neutral → sad on a smile: mouthSmile {:.2} → {:.2} (posed sad {level})",
+        c.input, c.output
+    );
+    assert!(c.input - c.output >= 0.5, "{c:?}");
+    // The sad edit still shows: lowered brows and narrowed lids (measured +0.19 each).
+    for name in ["browDown", "eyeSquint"] {
+        let c = cue(name);
+        assert!(c.output - c.input >= 0.1, "{c:?}");
+    }
+}
+
 /// Issue 19's strength calibration on the bundled carphone clip (a real talking face, 176×144):
 /// neutral → happy over the whole clip. The calibration composites and reads back a few frames,
 /// scales the mapping's change of each main cue so its read-back reaches the posed strength,
