@@ -591,6 +591,28 @@ fn an_edit_to_neutral_takes_away_a_held_expression() {
     }
 }
 
+/// The bundled demo clip (the astronaut, who smiles throughout) exported whole from `source` to
+/// `target` with the strength calibration on: its project and the read-back of the segment
+/// (MediaPipe's network on the output against the input).
+fn demo_edit_read_back(
+    dir: &Path,
+    source: &str,
+    target: &str,
+) -> (Project, moodshift::project::readback::SpanCheck) {
+    use moodshift::export::readback::{VideoReading, check};
+    use moodshift::face::blendshapes::BlendshapeNet;
+    let clip = moodshift::samples::demo_clip();
+    let (video, path, out) = exported_whole(dir, &clip, source, target, true);
+    let project = Project::load(&path).unwrap();
+    eprintln!("{}", project.strength[0].describe());
+    let net = BlendshapeNet::load().unwrap();
+    let never = AtomicBool::new(false);
+    let input = VideoReading::of(&video, &net, &|_, _| {}, &never).unwrap();
+    let output = VideoReading::of(&out, &net, &|_, _| {}, &never).unwrap();
+    let span = check(&input, &output, Some(&project)).remove(0);
+    (project, span)
+}
+
 /// The strength calibration of an edit away from an expression, on the bundled demo clip (the
 /// astronaut smiles throughout): happy → neutral aims at the posed smile taken away (every goal
 /// negative, the posed happy change reversed), never weakens the mapping's own removal, and the
@@ -598,17 +620,12 @@ fn an_edit_to_neutral_takes_away_a_held_expression() {
 /// and 0.67 → 0.31).
 #[test]
 fn an_edit_away_from_an_expression_is_calibrated_to_take_the_posed_change_away() {
-    use moodshift::export::readback::{VideoReading, check};
     use moodshift::export::strength::{GAIN, OFFSET_TAKEN};
-    use moodshift::face::blendshapes::BlendshapeNet;
     use moodshift::mapping::Expression;
     use moodshift::mapping::posed::posed_change;
     let dir = tempfile::tempdir().unwrap();
-    let clip = moodshift::samples::demo_clip();
-    let (video, path, out) = exported_whole(dir.path(), &clip, "happy", "neutral", true);
-    let project = Project::load(&path).unwrap();
+    let (project, span) = demo_edit_read_back(dir.path(), "happy", "neutral");
     let strength = &project.strength[0];
-    eprintln!("{}", strength.describe());
     assert_eq!(
         (strength.source.as_str(), strength.expression.as_str()),
         ("happy", "neutral")
@@ -624,11 +641,6 @@ fn an_edit_away_from_an_expression_is_calibrated_to_take_the_posed_change_away()
         assert!((-OFFSET_TAKEN..=0.0).contains(&c.offset), "{c:?}");
         assert!(c.seen_after <= c.seen_before + 0.02, "{c:?}");
     }
-    let net = BlendshapeNet::load().unwrap();
-    let never = AtomicBool::new(false);
-    let input = VideoReading::of(&video, &net, &|_, _| {}, &never).unwrap();
-    let output = VideoReading::of(&out, &net, &|_, _| {}, &never).unwrap();
-    let span = &check(&input, &output, Some(&project))[0];
     for (cue, drop) in [("mouthSmile", 0.3), ("mouthUpperUp", 0.2)] {
         let c = span.cues.iter().find(|c| c.cue == cue).unwrap();
         eprintln!("happy → neutral: {cue} {:.2} → {:.2}", c.input, c.output);
@@ -642,17 +654,12 @@ fn an_edit_away_from_an_expression_is_calibrated_to_take_the_posed_change_away()
 /// it going (measured 0.90 → 0.17), with the sad brows and lids still coming.
 #[test]
 fn a_smile_the_source_holds_is_taken_down_for_a_target_that_does_not_smile() {
-    use moodshift::export::readback::{VideoReading, check};
     use moodshift::export::strength::HELD_SMILE;
-    use moodshift::face::blendshapes::BlendshapeNet;
     use moodshift::mapping::Expression;
     use moodshift::mapping::posed::posed_smile;
     let dir = tempfile::tempdir().unwrap();
-    let clip = moodshift::samples::demo_clip();
-    let (video, path, out) = exported_whole(dir.path(), &clip, "neutral", "sad", true);
-    let project = Project::load(&path).unwrap();
+    let (project, span) = demo_edit_read_back(dir.path(), "neutral", "sad");
     let strength = &project.strength[0];
-    eprintln!("{}", strength.describe());
     let smile = strength
         .cues
         .iter()
@@ -661,11 +668,6 @@ fn a_smile_the_source_holds_is_taken_down_for_a_target_that_does_not_smile() {
     let level = posed_smile(Expression::Sad).unwrap();
     assert!(smile.goal <= -HELD_SMILE, "{smile:?}");
     assert!(smile.offset < 0.0, "taken away: {smile:?}");
-    let net = BlendshapeNet::load().unwrap();
-    let never = AtomicBool::new(false);
-    let input = VideoReading::of(&video, &net, &|_, _| {}, &never).unwrap();
-    let output = VideoReading::of(&out, &net, &|_, _| {}, &never).unwrap();
-    let span = &check(&input, &output, Some(&project))[0];
     let cue = |name: &str| span.cues.iter().find(|c| c.cue == name).unwrap();
     let c = cue("mouthSmile");
     eprintln!(
