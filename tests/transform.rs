@@ -161,6 +161,80 @@ fn the_qp_meets_the_optimality_conditions_on_the_real_rig() {
     }
 }
 
+#[test]
+fn held_shapes_do_not_rise_above_source_and_target_at_the_optimum_of_the_real_rig() {
+    // The articulation term's problem: the non-articulating shapes dear, the held ones priced
+    // above both their source and their target; the objective is convex and once
+    // differentiable, so the optimum is the fixed point of a projected gradient step.
+    let rig = Rig::canonical(&Template::bundled());
+    let rows = key_rows(&rig, &[0, 13, 14, 17]);
+    let index = |name: &str| moodshift::face::rig::ARKIT.iter().position(|n| *n == name);
+    let held: Vec<usize> = transform::HELD_SHAPES
+        .iter()
+        .filter_map(|n| index(n))
+        .collect();
+    let costs: Vec<f64> = (0..52)
+        .map(|i| {
+            let dear = transform::NON_ARTICULATING.contains(&moodshift::face::rig::ARKIT[i]);
+            if dear {
+                transform::NON_ARTICULATING_COST
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let k = transform::HELD_COST;
+    let above = |x: &[f64], a: &[f64], s: &[f64]| -> f64 {
+        held.iter()
+            .map(|&i| (x[i] - a[i].max(s[i])).max(0.0))
+            .fold(0.0, f64::max)
+    };
+    let mut rng = Rng::new(11);
+    let (mut free_worst, mut held_worst) = (0.0f64, 0.0f64);
+    for _ in 0..40 {
+        let a: Vec<f64> = (0..52).map(|_| rng.uniform() * 0.8 - 0.1).collect();
+        let s: Vec<f64> = (0..52).map(|_| rng.uniform() * 0.6).collect();
+        let free = LipQp::with_costs(rows.clone(), 1000.0, costs.clone())
+            .solve(&a, &s)
+            .unwrap();
+        let problem = LipQp::held(rows.clone(), 1000.0, costs.clone(), held.clone(), k);
+        let x = problem.solve(&a, &s).unwrap();
+        free_worst = free_worst.max(above(&free, &a, &s));
+        held_worst = held_worst.max(above(&x, &a, &s));
+        for i in 0..52 {
+            let mut g = 2.0 * costs[i] * (x[i] - a[i]);
+            let mut hii = 2.0 * costs[i];
+            for row in &rows {
+                let r: f64 = row
+                    .iter()
+                    .zip(x.iter().zip(&s))
+                    .map(|(b, (p, q))| b * (p - q))
+                    .sum();
+                g += 2000.0 * row[i] * r;
+                hii += 2000.0 * row[i] * row[i];
+            }
+            if held.contains(&i) {
+                g += 2.0 * k * (x[i] - a[i].max(s[i])).max(0.0);
+                hii += 2.0 * k;
+            }
+            let projected = (x[i] - g / hii).clamp(0.0, 1.0);
+            assert!(
+                (projected - x[i]).abs() < 1e-6,
+                "weight {i}: {} vs {}",
+                x[i],
+                projected
+            );
+        }
+    }
+    eprintln!("largest rise above source and target: {free_worst:.3} free, {held_worst:.3} held");
+    // Without the price the correction lifts held shapes above both; with it, by a fraction.
+    assert!(free_worst > 0.05, "{free_worst}");
+    assert!(
+        held_worst < free_worst / 4.0,
+        "{held_worst} vs {free_worst}"
+    );
+}
+
 /// The 3-D positions (cm) of the key vertices for weights `w` on the subject's rig.
 fn key_positions(rig: &Rig, w: &[f32], keys: &[usize]) -> Vec<[f32; 3]> {
     let shape = rig.linear_shape(w);

@@ -6,7 +6,9 @@
 //! so an edit to neutral takes a posed expression away): intensity 1 then means at least a posed
 //! expression on this face, whatever the face's proportions, the rig's reach and the compositing
 //! lose on it, and intensity 0.5 half of it. A cue whose read-back does not answer a raised gain
-//! keeps the gain before (a change the face reader cannot see is not pushed further). A smile
+//! keeps the gain before (a change the face reader cannot see is not pushed further), and one
+//! whose whole calibration is not seen at the strengths finally kept (the cues' levers act on
+//! each other's readings) is taken back to the mapping's own change. A smile
 //! the source holds beyond the target's posed one ([`posed_smile`]) is taken down to it. The result
 //! is kept in the project ([`SegmentStrength`]) and applied by the transformation, so preview and
 //! export agree.
@@ -81,7 +83,8 @@ const OFFSET_STEP: f32 = 0.3;
 /// estimated neutral face's, whereas a raise added beyond [`OFFSET`] flattens the nostrils.
 pub const OFFSET_TAKEN: f32 = 1.0;
 
-/// A raised gain must move the read-back at least this much toward the goal to be kept.
+/// A raised gain must move the read-back at least this much toward the goal to be kept, at its
+/// step and at the end.
 const ANSWER: f32 = 0.02;
 
 /// The mapping must move a cue at least this much (mean, weight units) toward its goal for
@@ -245,10 +248,11 @@ pub fn calibrate(
                 seen_after: 0.0,
             })
             .collect();
-        let mut levers: Vec<Lever> = Vec::new();
-        for round in 0..=ROUNDS {
-            let strength = slot_strength(&cues);
-            let (asked, seen) = read_round(
+        // The samples composited at the cues' strengths and read back: per cue, the mean
+        // change asked for and the mean change seen.
+        let read_at = |cues: &[CueStrength]| {
+            let strength = slot_strength(cues);
+            read_round(
                 &samples,
                 &|s: &Sample| {
                     let f = &perf.frames[s.index];
@@ -267,8 +271,14 @@ pub fn calibrate(
                     compositor.compose(&mut image, pose, &f.weights, &out, f.irises_px.as_ref());
                     Ok(readers.read(&image)?.map(|r| (f.weights.clone(), out, r)))
                 },
-                &cues,
-            )?;
+                cues,
+            )
+        };
+        let mut levers: Vec<Lever> = Vec::new();
+        // Whether the cues' last readings were taken at strengths since taken back.
+        let mut stale = false;
+        for round in 0..=ROUNDS {
+            let (asked, seen) = read_at(&cues)?;
             if round == 0 {
                 for (cue, &seen) in cues.iter_mut().zip(&seen) {
                     (cue.seen_before, cue.seen_after) = (seen, seen);
@@ -289,10 +299,13 @@ pub fn calibrate(
                     lever.is_some()
                 });
             } else {
-                let mut seen = seen.iter();
+                for (cue, &seen) in cues.iter_mut().zip(&seen) {
+                    cue.seen_after = seen;
+                }
+                // A step taken back leaves every cue's reading from strengths no longer in use.
+                stale = false;
                 for (cue, lever) in cues.iter_mut().zip(&mut levers) {
-                    cue.seen_after = *seen.next().unwrap_or(&0.0);
-                    lever.answer(cue);
+                    stale |= lever.answer(cue);
                 }
             }
             if round == ROUNDS || cues.iter().zip(&levers).all(|(c, l)| l.done(c)) {
@@ -300,6 +313,24 @@ pub fn calibrate(
             }
             for (cue, lever) in cues.iter_mut().zip(&mut levers) {
                 lever.step(cue);
+            }
+        }
+        // The readings at the strengths kept; a lever whose whole change is not seen at least
+        // [`ANSWER`] toward the goal there (another cue's lever may have taken its effect) is
+        // taken back, and the cues read once more.
+        for last in [false, true] {
+            if stale {
+                let (_, seen) = read_at(&cues)?;
+                for (cue, &seen) in cues.iter_mut().zip(&seen) {
+                    cue.seen_after = seen;
+                }
+            }
+            if last {
+                break;
+            }
+            stale = false;
+            for (cue, lever) in cues.iter_mut().zip(&mut levers) {
+                stale |= lever.unseen_taken_back(cue);
             }
         }
         found.push(SegmentStrength {
@@ -415,11 +446,11 @@ impl Lever {
     }
 
     /// After a read-back: a step that did not move the read-back at least [`ANSWER`] toward the
-    /// goal is taken back, and the lever settles.
-    fn answer(&mut self, cue: &mut CueStrength) {
+    /// goal is taken back, and the lever settles; says whether it was.
+    fn answer(&mut self, cue: &mut CueStrength) -> bool {
         let (at, seen) = self.before;
         if self.at == at {
-            return;
+            return false;
         }
         let strengthened = (self.at - at) * self.direction(cue.goal) > 0.0;
         if strengthened && (cue.seen_after - seen) * cue.goal.signum() < ANSWER {
@@ -427,7 +458,27 @@ impl Lever {
             cue.seen_after = seen;
             self.settled = true;
             self.apply(cue);
+            return true;
         }
+        false
+    }
+
+    /// The lever's value that leaves the mapping's change as it is.
+    fn initial(&self) -> f32 {
+        if self.offset { 0.0 } else { 1.0 }
+    }
+
+    /// Takes the lever back to [`Lever::initial`] where it strengthens the cue but the cue's
+    /// reading is not [`ANSWER`] nearer the goal than before calibration; says whether it did.
+    fn unseen_taken_back(&mut self, cue: &mut CueStrength) -> bool {
+        let strengthened = (self.at - self.initial()) * self.direction(cue.goal) > 0.0;
+        if strengthened && (cue.seen_after - cue.seen_before) * cue.goal.signum() < ANSWER {
+            self.at = self.initial();
+            self.settled = true;
+            self.apply(cue);
+            return true;
+        }
+        false
     }
 
     /// +1 where a larger value strengthens the cue toward its goal, −1 where a smaller one does.
@@ -563,6 +614,36 @@ mod tests {
             seen_before: seen,
             seen_after: seen,
         }
+    }
+
+    #[test]
+    fn a_lever_whose_change_is_not_seen_in_the_end_is_taken_back() {
+        // The lid tightener's gain raised its reading by 0.023 when it was stepped, but the
+        // upper lip's added raise took it back to +0.015 over the uncalibrated edit.
+        let mut squint = cue(0.225, 0.141);
+        let mut lever = Lever::for_cue(&squint, 0.2).unwrap();
+        lever.at = 1.6;
+        lever.apply(&mut squint);
+        squint.seen_after = 0.156;
+        assert!(lever.unseen_taken_back(&mut squint));
+        assert_eq!((lever.at, squint.gain), (1.0, 1.0));
+        // Seen: kept. A lowered goal's added change is seen when the reading falls.
+        let mut seen = cue(0.225, 0.141);
+        let mut lever = Lever::for_cue(&seen, 0.2).unwrap();
+        lever.at = 1.6;
+        lever.apply(&mut seen);
+        seen.seen_after = 0.17;
+        assert!(!lever.unseen_taken_back(&mut seen));
+        assert_eq!(seen.gain, 1.6);
+        let mut lowered = cue(-0.4, -0.05);
+        let mut lever = Lever::for_cue(&lowered, 0.0).unwrap();
+        lever.at = -0.5;
+        lever.apply(&mut lowered);
+        lowered.seen_after = -0.3;
+        assert!(!lever.unseen_taken_back(&mut lowered));
+        lowered.seen_after = -0.06;
+        assert!(lever.unseen_taken_back(&mut lowered));
+        assert_eq!(lowered.offset, 0.0);
     }
 
     #[test]

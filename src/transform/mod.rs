@@ -73,7 +73,8 @@ pub fn key_rows(rig: &Rig, key_vertices: &[usize]) -> Vec<Vec<f64>> {
 
 /// Changes whenever the transformation itself changes what it makes of the same inputs, so
 /// curves cached by an older build are made again.
-const CURVES_REVISION: &str = "dear non-articulating shapes, lids kept open by a lift (2026-12-23)";
+const CURVES_REVISION: &str =
+    "dear non-articulating shapes, lids kept open by a lift, smiles held down (2026-12-23)";
 
 /// The fingerprint of everything the transformed curves depend on: the segments, the
 /// transformation settings, the models and the tracked performance.
@@ -287,6 +288,45 @@ pub const NON_ARTICULATING: [&str; 17] = [
 /// mouth interior changed colour more from frame to frame than the source's (5.42 against 5.37).
 pub const NON_ARTICULATING_COST: f64 = 30.0;
 
+/// Eq. 6 for the key-vertex rows under the settings' lip term: the articulation term makes the
+/// [`NON_ARTICULATING`] shapes dear and holds the [`HELD_SHAPES`] down.
+pub fn lip_problem(rows: Vec<Vec<f64>>, settings: &TransformSettings) -> LipQp {
+    let costs = shape_costs(settings.lip);
+    match settings.lip {
+        LipTerm::Paper => LipQp::with_costs(rows, settings.alpha, costs),
+        LipTerm::Articulation => {
+            let held = rig::ARKIT
+                .iter()
+                .enumerate()
+                .filter(|(_, name)| HELD_SHAPES.contains(name))
+                .map(|(i, _)| i)
+                .collect();
+            LipQp::held(rows, settings.alpha, costs, held, HELD_COST)
+        }
+    }
+}
+
+/// Shapes the articulation term's correction may not raise above both their source and their
+/// target (priced [`HELD_COST`] there): the smile's corner pulls. Dear alone, they still rose
+/// where the key vertices needed a correction the expression's own shapes could not give: the
+/// disgusted model lowers d20's lower lip (mouthLowerDown 0.86), the term takes it back for the
+/// speech, and smiles and dimples came up that neither the speech nor the expression holds
+/// (read-back smile +0.37; face-api: happy on 7 of 10 frames, W009 on 4). Held down, d20 → and
+/// W009 → disgusted read happy on 4 and 0 of 10 frames, d20 → fearful reads fearful on 7 (5),
+/// and W009's happy → neutral P(happy) 0.31 → 0.28. Holding every non-articulating shape, or
+/// holding them within [source, target] both ways, took the removal's smile back (P(happy) 0.44
+/// and 0.47) and halved d20's fear (0.48 → 0.24–0.29).
+pub const HELD_SHAPES: [&str; 4] = [
+    "mouthSmileLeft",
+    "mouthSmileRight",
+    "mouthDimpleLeft",
+    "mouthDimpleRight",
+];
+
+/// The price per squared unit of a [`HELD_SHAPES`] weight above both its source and its target
+/// (ten times a dear shape's cost; at 100 W009 → disgusted read happy on 2 of 10 frames).
+pub const HELD_COST: f64 = 300.0;
+
 /// The cost of moving each weight away from its target under a lip term.
 fn shape_costs(lip: LipTerm) -> Vec<f64> {
     rig::ARKIT
@@ -346,7 +386,7 @@ impl Transformer {
             })
             .collect();
         Transformer {
-            problem: LipQp::with_costs(rows.clone(), settings.alpha, shape_costs(settings.lip)),
+            problem: lip_problem(rows.clone(), settings),
             window: settings.window,
             lip: settings.lip,
             inner: row_y(13).zip(row_y(14)),
