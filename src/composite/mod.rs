@@ -64,6 +64,7 @@ pub struct FaceCompositor {
     camera: Camera,
     lighting: Lighting,
     appearance: FaceAppearance,
+    relight: Relight,
     mouths: MouthBank,
     interior: MouthInterior,
 }
@@ -142,9 +143,16 @@ impl FaceCompositor {
             camera,
             lighting,
             appearance,
+            relight: Relight::Luminance,
             mouths: MouthBank::default(),
             interior,
         }
+    }
+
+    /// The compositor relighting moved pixels as `relight` says.
+    pub fn with_relight(mut self, relight: Relight) -> Self {
+        self.relight = relight;
+        self
     }
 
     /// The compositor with a clip's mouth bank: where the target opens the lips beyond the
@@ -266,7 +274,12 @@ impl FaceCompositor {
                         self.lighting.shading(passes.normal[i]),
                         self.lighting.shading(old.normal[i]),
                     );
-                    std::array::from_fn(|k| c[k] * (now[k] / before[k].max(1e-3)).clamp(0.5, 2.0))
+                    match self.relight {
+                        Relight::Luminance => relit(c, now, before),
+                        Relight::PerChannel => std::array::from_fn(|k| {
+                            c[k] * (now[k] / before[k].max(1e-3)).clamp(0.5, 2.0)
+                        }),
+                    }
                 }
                 (FaceAppearance::Albedo(texture), _) => {
                     let s = self
@@ -457,6 +470,28 @@ fn eye_loop(left: bool) -> Vec<usize> {
     } else {
         mouth::closed_loop(&RIGHT_EYE_UPPER, &RIGHT_EYE_LOWER)
     }
+}
+
+/// How the face layer relights a source pixel moved to a new normal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Relight {
+    /// By the ratio of the SH shading's luminance ([`relit`]): what the product does.
+    Luminance,
+    /// By the ratio of each channel's SH shading, within [0.5, 2]: how the bundled rig's weight
+    /// scales were measured (`export::still::prepare_rig`, 2026-12-18), kept so that the
+    /// committed rig stays reproducible until it is measured again.
+    PerChannel,
+}
+
+/// A source colour `c` moved to a new normal, relit by the ratio of the SH shading's luminance
+/// at the new normal (`now`) and the old (`before`), within [0.5, 2]: the light's change
+/// brightens or darkens the skin and keeps its hue. Per-channel ratios of the clip's SH bands
+/// turned stretched skin grey — on d20 → surprised the upper lids under the raised brows went
+/// silvery (G/R 0.79, B/R 0.72 of the relit skin, against 0.71 / 0.64 relit by luminance).
+fn relit(c: [f32; 3], now: [f32; 3], before: [f32; 3]) -> [f32; 3] {
+    let luminance = |v: [f32; 3]| 0.299 * v[0] + 0.587 * v[1] + 0.114 * v[2];
+    let ratio = (luminance(now) / luminance(before).max(1e-3)).clamp(0.5, 2.0);
+    c.map(|v| v * ratio)
 }
 
 /// The lid margin's band (lashes and the wet line) as a fraction of the source opening's height
@@ -793,4 +828,22 @@ fn grow(mask: &Plane, reach: usize) -> Vec<bool> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::relit;
+
+    #[test]
+    fn relighting_changes_the_skins_brightness_and_keeps_its_hue() {
+        // SH bands whose blue rises most at the new normal: the skin brightens, its hue stays.
+        let skin = [150.0, 100.0, 80.0];
+        let out = relit(skin, [0.9, 0.8, 0.9], [0.7, 0.6, 0.5]);
+        assert!(out[0] > skin[0]);
+        assert!((out[1] / out[0] - skin[1] / skin[0]).abs() < 1e-6);
+        assert!((out[2] / out[0] - skin[2] / skin[0]).abs() < 1e-6);
+        // The ratio stays within [0.5, 2].
+        assert_eq!(relit(skin, [1.0; 3], [0.1; 3]), [300.0, 200.0, 160.0]);
+        assert_eq!(relit(skin, [0.1; 3], [1.0; 3]), [75.0, 50.0, 40.0]);
+    }
 }

@@ -9,7 +9,7 @@ use anyhow::Context;
 use image::RgbImage;
 
 use crate::appearance::{EstimateSettings, estimate_lighting, frames::frame_samples};
-use crate::composite::{FaceAppearance, FaceCompositor};
+use crate::composite::{FaceAppearance, FaceCompositor, Relight};
 use crate::face::Template;
 use crate::face::blendshapes::BlendshapeNet;
 use crate::face::check;
@@ -64,6 +64,8 @@ pub struct StillFace {
     irises: Option<[[f32; 3]; 2]>,
     /// The network's reading of the untouched image.
     pub scores: [f32; 52],
+    /// How the composite relights the face.
+    relight: Relight,
 }
 
 impl StillFace {
@@ -115,7 +117,16 @@ impl StillFace {
             weights: frame.weights.clone(),
             irises: frame.irises_px,
             scores,
+            relight: Relight::Luminance,
         })
+    }
+
+    /// The face composited with per-channel relighting, as the bundled rig was measured.
+    pub fn relit_per_channel(self) -> Self {
+        StillFace {
+            relight: Relight::PerChannel,
+            ..self
+        }
     }
 
     /// The untouched image.
@@ -133,7 +144,8 @@ impl StillFace {
             self.camera,
             self.lighting,
             FaceAppearance::Warp,
-        );
+        )
+        .with_relight(self.relight);
         let mut out = self.image.clone();
         compositor.compose(
             &mut out,
@@ -321,7 +333,7 @@ pub fn prepare_rig(model: &crate::face::ict::IctModel) -> anyhow::Result<Prepare
         .image;
     let faces = [astronaut, carphone]
         .into_iter()
-        .map(|image| StillFace::analyse(image, &net, &generic))
+        .map(|image| StillFace::analyse(image, &net, &generic).map(StillFace::relit_per_channel))
         .collect::<anyhow::Result<Vec<_>>>()?;
     gains.extend(calibrate_gains(
         &faces,
