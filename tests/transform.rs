@@ -137,35 +137,52 @@ fn the_qp_meets_the_optimality_conditions_on_the_real_rig() {
         let a: Vec<f64> = (0..52).map(|_| rng.uniform() * 1.4 - 0.2).collect();
         let s: Vec<f64> = (0..52).map(|_| rng.uniform() * 0.6).collect();
         let x = problem.solve(&a, &s).unwrap();
-        // Projected-gradient optimality: x = clamp(x − g / diag H).
-        for i in 0..52 {
-            let mut g = 2.0 * (x[i] - a[i]);
-            let mut hii = 2.0;
-            for row in &rows {
-                let r: f64 = row
-                    .iter()
-                    .zip(x.iter().zip(&s))
-                    .map(|(b, (p, q))| b * (p - q))
-                    .sum();
-                g += 2000.0 * row[i] * r;
-                hii += 2000.0 * row[i] * row[i];
-            }
-            let projected = (x[i] - g / hii).clamp(0.0, 1.0);
-            assert!(
-                (projected - x[i]).abs() < 1e-6,
-                "weight {i}: {} vs {}",
-                x[i],
-                projected
-            );
+        assert_projected_optimum(&rows, 1000.0, &vec![1.0; 52], (&[], 0.0), &a, &s, &x);
+    }
+}
+
+/// Asserts the projected-gradient optimality of `x` (x = clamp(x − g / diag H)) for
+/// `Σ cᵢ (xᵢ − aᵢ)² + α ‖B̄ (x − s)‖² + K Σ_{i∈held} max(0, xᵢ − max(aᵢ, sᵢ))²` over [0, 1]: the
+/// objective is convex and once differentiable, so the fixed point is its minimum.
+fn assert_projected_optimum(
+    rows: &[Vec<f64>],
+    alpha: f64,
+    costs: &[f64],
+    (held, k): (&[usize], f64),
+    a: &[f64],
+    s: &[f64],
+    x: &[f64],
+) {
+    for i in 0..x.len() {
+        let mut g = 2.0 * costs[i] * (x[i] - a[i]);
+        let mut hii = 2.0 * costs[i];
+        for row in rows {
+            let r: f64 = row
+                .iter()
+                .zip(x.iter().zip(s))
+                .map(|(b, (p, q))| b * (p - q))
+                .sum();
+            g += 2.0 * alpha * row[i] * r;
+            hii += 2.0 * alpha * row[i] * row[i];
         }
+        if held.contains(&i) {
+            g += 2.0 * k * (x[i] - a[i].max(s[i])).max(0.0);
+            hii += 2.0 * k;
+        }
+        let projected = (x[i] - g / hii).clamp(0.0, 1.0);
+        assert!(
+            (projected - x[i]).abs() < 1e-6,
+            "weight {i}: {} vs {}",
+            x[i],
+            projected
+        );
     }
 }
 
 #[test]
 fn held_shapes_do_not_rise_above_source_and_target_at_the_optimum_of_the_real_rig() {
     // The articulation term's problem: the non-articulating shapes dear, the held ones priced
-    // above both their source and their target; the objective is convex and once
-    // differentiable, so the optimum is the fixed point of a projected gradient step.
+    // above both their source and their target.
     let rig = Rig::canonical(&Template::bundled());
     let rows = key_rows(&rig, &[0, 13, 14, 17]);
     let index = |name: &str| moodshift::face::rig::ARKIT.iter().position(|n| *n == name);
@@ -201,30 +218,7 @@ fn held_shapes_do_not_rise_above_source_and_target_at_the_optimum_of_the_real_ri
         let x = problem.solve(&a, &s).unwrap();
         free_worst = free_worst.max(above(&free, &a, &s));
         held_worst = held_worst.max(above(&x, &a, &s));
-        for i in 0..52 {
-            let mut g = 2.0 * costs[i] * (x[i] - a[i]);
-            let mut hii = 2.0 * costs[i];
-            for row in &rows {
-                let r: f64 = row
-                    .iter()
-                    .zip(x.iter().zip(&s))
-                    .map(|(b, (p, q))| b * (p - q))
-                    .sum();
-                g += 2000.0 * row[i] * r;
-                hii += 2000.0 * row[i] * row[i];
-            }
-            if held.contains(&i) {
-                g += 2.0 * k * (x[i] - a[i].max(s[i])).max(0.0);
-                hii += 2.0 * k;
-            }
-            let projected = (x[i] - g / hii).clamp(0.0, 1.0);
-            assert!(
-                (projected - x[i]).abs() < 1e-6,
-                "weight {i}: {} vs {}",
-                x[i],
-                projected
-            );
-        }
+        assert_projected_optimum(&rows, 1000.0, &costs, (&held, k), &a, &s, &x);
     }
     eprintln!("largest rise above source and target: {free_worst:.3} free, {held_worst:.3} held");
     // Without the price the correction lifts held shapes above both; with it, by a fraction.
