@@ -299,9 +299,7 @@ pub fn calibrate(
                     lever.is_some()
                 });
             } else {
-                for (cue, &seen) in cues.iter_mut().zip(&seen) {
-                    cue.seen_after = seen;
-                }
+                set_seen(&mut cues, &seen);
                 // A step taken back leaves every cue's reading from strengths no longer in use.
                 stale = false;
                 for (cue, lever) in cues.iter_mut().zip(&mut levers) {
@@ -318,20 +316,17 @@ pub fn calibrate(
         // The readings at the strengths kept; a lever whose whole change is not seen at least
         // [`ANSWER`] toward the goal there (another cue's lever may have taken its effect) is
         // taken back, and the cues read once more.
-        for last in [false, true] {
-            if stale {
-                let (_, seen) = read_at(&cues)?;
-                for (cue, &seen) in cues.iter_mut().zip(&seen) {
-                    cue.seen_after = seen;
-                }
-            }
-            if last {
-                break;
-            }
-            stale = false;
-            for (cue, lever) in cues.iter_mut().zip(&mut levers) {
-                stale |= lever.unseen_taken_back(cue);
-            }
+        if stale {
+            let (_, seen) = read_at(&cues)?;
+            set_seen(&mut cues, &seen);
+        }
+        let mut unseen = false;
+        for (cue, lever) in cues.iter_mut().zip(&mut levers) {
+            unseen |= lever.unseen_taken_back(cue);
+        }
+        if unseen {
+            let (_, seen) = read_at(&cues)?;
+            set_seen(&mut cues, &seen);
         }
         found.push(SegmentStrength {
             start: segment.start,
@@ -522,6 +517,13 @@ impl Lever {
         } else {
             cue.gain = self.at;
         }
+    }
+}
+
+/// Each cue's reading at the current strengths.
+fn set_seen(cues: &mut [CueStrength], seen: &[f32]) {
+    for (cue, &seen) in cues.iter_mut().zip(seen) {
+        cue.seen_after = seen;
     }
 }
 
