@@ -25,8 +25,8 @@ use crate::media::color::Rect;
 use crate::render::{Lighting, Passes, ScreenMesh, pose_mesh, rasterize};
 use interior::{MouthInterior, cavity};
 use mouth::{
-    INNER_CORNER, MouthBank, MouthDonor, MouthShape, inner_lip_loop, inside, lip_colour, mix,
-    outer_lip_loop, polygon_area,
+    INNER_CORNER, MouthBank, MouthDonor, MouthShape, gap_colour, inner_lip_loop, inside,
+    lip_colour, mix, outer_lip_loop, polygon_area,
 };
 use opening::{Incisors, OpeningWarp};
 use pyramid::{Plane, blend};
@@ -396,7 +396,7 @@ impl FaceCompositor {
                             Some(m) => mix(
                                 mix(
                                     bilinear(frame, m.at[0], m.at[1]),
-                                    cavity(m.down, lips),
+                                    gap_colour(|p| bilinear(frame, p[0], p[1]), &m, lips),
                                     m.cavity,
                                 ),
                                 synth,

@@ -15,7 +15,7 @@ use crate::face::topology::{INNER_LIP_LOWER, INNER_LIP_UPPER, OUTER_LIP_LOWER, O
 use crate::fit::Pose;
 
 use super::interior::cavity;
-use super::opening::{Incisors, OpeningWarp};
+use super::opening::{Incisors, OpeningWarp, Warped};
 
 /// Donor frames a bank keeps at most.
 pub const DONORS: usize = 8;
@@ -335,7 +335,11 @@ impl MouthBank {
             let gain = std::array::from_fn(|k| (lips[k] / d.lips[k].max(1.0)).clamp(0.6, 1.6));
             let c = match warp.as_ref().and_then(|warp| warp.map(q)) {
                 Some(m) => mix(
-                    mix(d.colour_at(m.at, gain), cavity(m.down, lips), m.cavity),
+                    mix(
+                        d.colour_at(m.at, gain),
+                        gap_colour(|p| d.colour_at(p, gain), &m, lips),
+                        m.cavity,
+                    ),
                     teeth,
                     m.teeth,
                 ),
@@ -347,6 +351,44 @@ impl MouthBank {
         }
         out
     }
+}
+
+/// How far (pixels, up and down the image) around a donor's split line the cavity's colour is
+/// averaged.
+const GAP_SEARCH_PX: i32 = 2;
+
+/// The lightest a cavity taken from a donor may be, as a fraction of the lips' colour per
+/// channel (a real open mouth on d20 reads about half its lips' red).
+const GAP_LIGHTEST: f32 = 0.6;
+
+/// Gap heights (target pixels) up to which the cavity is the donor's own colour, and from which
+/// it is the synthesised shade (the dark of a dropped jaw's deep mouth).
+const GAP_DEEP_PX: [f32; 2] = [3.0, 8.0];
+
+/// The colour of the cavity a target opening wider than its donor shows at `m` (`sample` reads
+/// the donor). A gap of a few pixels between the donor's rows continues them: the donor's own
+/// mean colour within [`GAP_SEARCH_PX`] of its split line (the real mouth's darkness in this
+/// light), no lighter than [`GAP_LIGHTEST`] of the lips (a split on the teeth does not smear
+/// them into the gap); a deeper one ([`GAP_DEEP_PX`]) fades to the synthesised cavity's shade,
+/// as does a column where the donor's lips meet. The synthesised shade alone drew a gap of a
+/// pixel or two as a black line across a real open mouth, whose darkness reads several times
+/// lighter.
+pub fn gap_colour(sample: impl Fn([f32; 2]) -> [f32; 3], m: &Warped, lips: [f32; 3]) -> [f32; 3] {
+    let shade = cavity(m.down, lips);
+    let deep = ((m.gap - GAP_DEEP_PX[0]) / (GAP_DEEP_PX[1] - GAP_DEEP_PX[0])).clamp(0.0, 1.0);
+    if !m.cavity_from_donor || deep >= 1.0 {
+        return shade;
+    }
+    let mut sum = [0.0f32; 3];
+    for dy in -GAP_SEARCH_PX..=GAP_SEARCH_PX {
+        let c = sample([m.at[0], m.at[1] + dy as f32]);
+        for k in 0..3 {
+            sum[k] += c[k];
+        }
+    }
+    let n = (2 * GAP_SEARCH_PX + 1) as f32;
+    let own: [f32; 3] = std::array::from_fn(|k| (sum[k] / n).min(GAP_LIGHTEST * lips[k]));
+    mix(own, shade, deep)
 }
 
 /// `a` with a share `t` of `b`.
@@ -386,6 +428,56 @@ mod tests {
         assert!(open.contains(&widest));
         let closed: Vec<(usize, MouthShape)> = (0..10).map(|i| (i, shape(0.0, 0.0))).collect();
         assert!(choose_donors(&closed).is_empty());
+    }
+
+    #[test]
+    fn a_gap_between_the_rows_takes_the_donors_own_darkness() {
+        let lips = [110.0, 50.0, 45.0];
+        let gap = |at: [f32; 2], from_donor: bool| Warped {
+            at,
+            cavity: 1.0,
+            cavity_from_donor: from_donor,
+            gap: 2.0,
+            teeth: 0.0,
+            down: 0.05,
+        };
+        // A real open mouth's darkness, rows 8–12 (about half the lips' red), lighter than the
+        // synthesised cavity's shade under the upper lip, which drew a black line across it.
+        let donor = |p: [f32; 2]| {
+            if (8.0..13.0).contains(&p[1]) {
+                [55.0, 12.0, 13.0]
+            } else {
+                [230.0, 225.0, 215.0]
+            }
+        };
+        let dark = gap_colour(donor, &gap([4.0, 10.0], true), lips);
+        assert_eq!(dark, [55.0, 12.0, 13.0]);
+        assert!(dark[0] > 3.0 * cavity(0.05, lips)[0]);
+        // A split on the teeth does not smear them into the gap: no lighter than 60 % of the lips.
+        let toothy = gap_colour(donor, &gap([4.0, 20.0], true), lips);
+        assert!(
+            toothy
+                .iter()
+                .zip([66.0, 30.0, 27.0])
+                .all(|(a, b)| (a - b).abs() < 1e-4),
+            "{toothy:?}"
+        );
+        // Where the donor's lips meet there is nothing to take: the synthesised shade.
+        assert_eq!(
+            gap_colour(donor, &gap([4.0, 10.0], false), lips),
+            cavity(0.05, lips)
+        );
+        // A dropped jaw's deep gap is the dark of the mouth behind the teeth.
+        let deep = |height| Warped {
+            gap: height,
+            ..gap([4.0, 10.0], true)
+        };
+        assert_eq!(gap_colour(donor, &deep(8.0), lips), cavity(0.05, lips));
+        let half = gap_colour(donor, &deep(5.5), lips);
+        assert!(
+            (half[0] - 0.5 * (55.0 + cavity(0.05, lips)[0])).abs() < 1e-3,
+            "{half:?}"
+        );
     }
 
     #[test]

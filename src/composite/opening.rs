@@ -69,6 +69,12 @@ pub struct Warped {
     /// How much of the colour is the cavity's instead (0 … 1): inside the gap a wider target
     /// opens between the two rows.
     pub cavity: f32,
+    /// Whether the cavity's colour is the donor's own at its split line (`at`), between its
+    /// rows; else the donor's lips meet in this column and the synthesised shade stands in.
+    pub cavity_from_donor: bool,
+    /// The height (target pixels) of the gap between the donor's rows in this column; 0 where
+    /// the donor's column is squeezed to fit or its lips meet.
+    pub gap: f32,
     /// How much of the colour is the synthesised teeth instead (0 … 1): inside the band a
     /// raised upper lip uncovers above the donor's upper row where the donor's lip covered all
     /// of its upper teeth (where the donor shows an upper row, the band extends the row's top).
@@ -169,15 +175,17 @@ impl OpeningWarp {
             return Some(Warped {
                 at: self.donor.to_image([a_s, 0.0]),
                 cavity: 1.0,
+                cavity_from_donor: false,
+                gap: 0.0,
                 teeth: 0.0,
                 down,
             });
         };
         let h_s = s1 - s0;
         let k = self.scale;
-        let (b_s, cavity, teeth) = if h_d * k <= h_s {
+        let (b_s, cavity, teeth, gap) = if h_d * k <= h_s {
             // The target opens less (in donor pixels): the donor's column squeezed to fit.
-            (s0 + (b - d0) * h_s / h_d, 0.0, 0.0)
+            (s0 + (b - d0) * h_s / h_d, 0.0, 0.0, 0.0)
         } else {
             // Each row keeps its size against its lip; the gap between them is the cavity.
             let upper = self.split.map_or(0.5 * h_s, |e| (e - s0).clamp(0.0, h_s));
@@ -196,29 +204,32 @@ impl OpeningWarp {
             } else {
                 0.0
             };
+            // The gap a wider target opens between the rows.
+            let gap = (h_d - bare - up - low).max(0.0);
             if from_lip < 0.0 {
                 // Bare teeth: the top of the donor's upper row, extended.
-                (s0 + (0.5 * upper).min(BARE_SOURCE_PX), 0.0, teeth)
+                (s0 + (0.5 * upper).min(BARE_SOURCE_PX), 0.0, teeth, gap)
             } else if from_lip < up {
-                (s0 + from_lip * k, 0.0, teeth)
+                (s0 + from_lip * k, 0.0, teeth, gap)
             } else if d1 - b < low {
-                (s1 - (d1 - b) * k, 0.0, teeth)
+                (s1 - (d1 - b) * k, 0.0, teeth, gap)
             } else {
                 let (from_up, from_low) = (from_lip - up, d1 - b - low);
-                // The cavity takes its colour from the donor's split line, and fades in
-                // from the nearer row's edge.
+                // The cavity takes its colour from the donor's split line
+                // (`mouth::gap_colour`), and fades in from the nearer row's edge; a gap of a
+                // pixel or so is the lips' meeting line, not a cavity.
                 let row = if from_up < from_low { up } else { low };
                 let feather = (FEATHER * row).max(1.0);
-                // A gap of a pixel or so is the lips' meeting line, not a cavity.
-                let gap = h_d - bare - up - low;
                 let cavity = smoothstep(0.0, feather, from_up.min(from_low))
                     * smoothstep(GAP_PX[0], GAP_PX[1], gap);
-                (s0 + upper, cavity, teeth)
+                (s0 + upper, cavity, teeth, gap)
             }
         };
         Some(Warped {
             at: self.donor.to_image([a_s, b_s]),
             cavity,
+            cavity_from_donor: true,
+            gap,
             teeth,
             down,
         })
