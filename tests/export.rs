@@ -488,10 +488,12 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
             wanted / open.len() as f32,
             open.len()
         );
-        // Issue 18 asks 70 %; the tracker reads 56 % (d20) and 71 % (W009) of the mesh's
-        // widening now that the uncovered eyeball shows its white above the iris (before: the
-        // iris smeared upward, 52 % and 73 %). This guards what it does (docs/COMPOSITE.md).
-        if seen < 0.5 * wanted {
+        // Issue 18 asks 70 %; the tracker reads 68 % (d20) and 80 % (W009) of the mesh's
+        // widening now that the white's shade is stretched between the new lids around the
+        // iris kept in place (before: 60 % and 72 %, the uncovered rows alone stretched, which
+        // drew a light streak under the raised lashes). This guards what it does
+        // (docs/COMPOSITE.md).
+        if seen < 0.6 * wanted {
             failures.push(format!("{name}: lids widened by {seen} of {wanted}"));
         }
         let wide = |v: &[f32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<f64>>();

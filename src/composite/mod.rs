@@ -483,13 +483,17 @@ pub enum Relight {
     PerChannel,
 }
 
+/// Rec. 601 luminance of an RGB colour.
+fn luminance(c: [f32; 3]) -> f32 {
+    0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]
+}
+
 /// A source colour `c` moved to a new normal, relit by the ratio of the SH shading's luminance
 /// at the new normal (`now`) and the old (`before`), within [0.5, 2]: the light's change
 /// brightens or darkens the skin and keeps its hue. Per-channel ratios of the clip's SH bands
 /// turned stretched skin grey — on d20 → surprised the upper lids under the raised brows went
 /// silvery (G/R 0.79, B/R 0.72 of the relit skin, against 0.71 / 0.64 relit by luminance).
 fn relit(c: [f32; 3], now: [f32; 3], before: [f32; 3]) -> [f32; 3] {
-    let luminance = |v: [f32; 3]| 0.299 * v[0] + 0.587 * v[1] + 0.114 * v[2];
     let ratio = (luminance(now) / luminance(before).max(1e-3)).clamp(0.5, 2.0);
     c.map(|v| v * ratio)
 }
@@ -515,6 +519,10 @@ pub(crate) fn column_span(p: &[[f32; 2]], x: f32) -> Option<(f32, f32)> {
 /// Iris radius over the eye fissure's width (corner to corner), for eyes tracked without irises:
 /// MediaPipe's iris landmarks give 0.214 on the bundled astronaut and on W009.
 const IRIS_OVER_WIDTH: f32 = 0.21;
+
+/// The distance (pixels) from the source's visible eyeball over which the drawn iris fades in
+/// from the nearest visible row.
+const SEAM_PX: f32 = 2.0;
 
 /// The source eyeBlink from which an eye is closing (as in `transform::keep_blinks`): its
 /// opening shows lashes rather than an eyeball to extend (the fit's lids lag a fast blink).
@@ -555,7 +563,7 @@ impl Iris {
                 let h = s1 - s0;
                 if q[1] > s0 + LID_BAND[0] * h && q[1] < s1 - LID_BAND[1] * h {
                     let c = frame.get_pixel(x, y).0.map(f32::from);
-                    pixels.push((q, c, 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]));
+                    pixels.push((q, c, luminance(c)));
                 }
             }
         }
@@ -660,14 +668,19 @@ impl Iris {
         (x - self.centre[0]).powi(2) + (y - self.centre[1]).powi(2) <= self.radius.powi(2)
     }
 
-    /// The colour of the eyeball at `q`, uncovered by a lid that opened beyond the source's
-    /// visible rows `shown` (top, bottom) of column `sx`: the iris mirrored from its visible part
-    /// about its centre (its limbal ring and texture), its mean colour where the mirror falls
-    /// outside what shows; elsewhere the white at `stretched` (the source row the target's
-    /// opening maps `q` to when stretched onto the source's, keeping the white's shading toward
-    /// the corners and lids), beside the iris where that row is iris, or the white's mean colour
-    /// where that falls outside the source's opening `src`.
-    fn uncovered(
+    /// The colour of the eyeball at `q` between a widened eye's lids, the source's visible rows
+    /// of column `sx` being `shown` (top, bottom). Inside the iris disk: the source's own iris
+    /// where it shows there; beyond it the iris mirrored from its visible part about its centre
+    /// (its limbal ring and texture, no lighter than its mean: lighter is the lower lid's blur
+    /// or a catchlight, which then showed twice), its mean colour where the mirror falls outside
+    /// what shows, faded in over [`SEAM_PX`] from the nearest visible row. Outside the disk the
+    /// white at `stretched` (the source row the target's opening maps `q` to when stretched onto
+    /// the source's: the shade under each lid moves with the lid, and the white's shading
+    /// toward the corners is kept), beside the iris where that row is iris, or the white's mean
+    /// colour where that falls outside the source's opening `src`. (Stretching only the rows
+    /// the lid uncovered drew the white's shade twice, a light streak across the eye under a
+    /// dark one.)
+    fn widened(
         &self,
         frame: &RgbImage,
         src: &[[f32; 2]],
@@ -695,12 +708,24 @@ impl Iris {
                 _ => self.white,
             };
         }
+        if (shown.0..=shown.1).contains(&q[1]) {
+            return bilinear(frame, sx, q[1]);
+        }
         let mirrored = 2.0 * self.centre[1] - q[1];
-        if (shown.0..=shown.1).contains(&mirrored) && self.covers(sx, mirrored) {
-            bilinear(frame, sx, mirrored)
+        let iris = if (shown.0..=shown.1).contains(&mirrored) && self.covers(sx, mirrored) {
+            self.no_lighter(bilinear(frame, sx, mirrored))
         } else {
             self.colour
-        }
+        };
+        let nearest = q[1].clamp(shown.0, shown.1);
+        let t = ((q[1] - nearest).abs() / SEAM_PX).min(1.0);
+        mouth::mix(self.no_lighter(bilinear(frame, sx, nearest)), iris, t)
+    }
+
+    /// `c` darkened to at most the iris's mean luminance.
+    fn no_lighter(&self, c: [f32; 3]) -> [f32; 3] {
+        let (l, cap) = (luminance(c), luminance(self.colour));
+        if l > cap { c.map(|v| v * cap / l) } else { c }
     }
 }
 
@@ -720,7 +745,7 @@ struct EyeOpening<'a> {
 /// eye from the source opening `src`. Each lid's margin band ([`LID_BAND`]: lashes, wet line)
 /// follows its lid; between the bands the eyeball stays where it is (same pose, same gaze),
 /// and where the target opens beyond the source the uncovered eyeball is drawn
-/// ([`Iris::uncovered`]), never taken from the source's lid; a closing eye (or one without a
+/// ([`Iris::widened`]), never taken from the source's lid; a closing eye (or one without a
 /// clear iris) extends the inner edge of the source's bands instead. A closed source eye (no
 /// eyeball to show) writes nothing.
 fn eye_layer(frame: &RgbImage, eye: &EyeOpening, rect: &Rect, front: &mut Plane, mask: &mut Plane) {
@@ -757,6 +782,9 @@ fn eye_layer(frame: &RgbImage, eye: &EyeOpening, rect: &Rect, front: &mut Plane,
             down *= room;
         }
         let (inner0, inner1) = (s0 + LID_BAND[0] * height, s1 - LID_BAND[1] * height);
+        // The eyeball between the target's bands, and whether it is taller than the source's.
+        let (t0, t1) = (d0 + up, d1 - down);
+        let widened = t1 - t0 > inner1 - inner0;
         for y in y0..=y1 {
             let qy = y as f32 + 0.5;
             if qy < d0 || qy > d1 {
@@ -774,19 +802,17 @@ fn eye_layer(frame: &RgbImage, eye: &EyeOpening, rect: &Rect, front: &mut Plane,
                     sx,
                     s1 - (d1 - qy) * LID_BAND[1] * height / down.max(1e-3),
                 )
+            } else if let Some(i) = iris.as_ref().filter(|_| widened) {
+                // A widened eye: the iris stays where it is, the white's shading (the lids'
+                // shade under each lid) is stretched between the new lids.
+                let t = ((qy - t0) / (t1 - t0).max(1e-3)).clamp(0.0, 1.0);
+                let stretched = inner0 + t * (inner1 - inner0);
+                i.widened(frame, src, [qx, qy], sx, (inner0, inner1), stretched)
             } else if (inner0..=inner1).contains(&qy) {
                 bilinear(frame, sx, qy)
             } else {
-                // Uncovered eyeball: the iris's disk and the white beside it.
-                match &iris {
-                    Some(i) => {
-                        let (t0, t1) = (d0 + up, d1 - down);
-                        let t = ((qy - t0) / (t1 - t0).max(1e-3)).clamp(0.0, 1.0);
-                        let stretched = inner0 + t * (inner1 - inner0);
-                        i.uncovered(frame, src, [qx, qy], sx, (inner0, inner1), stretched)
-                    }
-                    None => bilinear(frame, sx, qy.clamp(inner0, inner1)),
-                }
+                // A row the target shifts beyond the source's eyeball: its nearest row.
+                bilinear(frame, sx, qy.clamp(inner0, inner1))
             };
             let j = (y - rect.y0) * rw + (x - rect.x0);
             front.data[j * 3..j * 3 + 3].copy_from_slice(&c);

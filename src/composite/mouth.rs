@@ -362,22 +362,22 @@ const GAP_SEARCH_PX: i32 = 2;
 const GAP_LIGHTEST: f32 = 0.6;
 
 /// Gap heights (target pixels) up to which the cavity is the donor's own colour, and from which
-/// it is the synthesised shade (the dark of a dropped jaw's deep mouth).
+/// it takes the synthesised cavity's shading down the opening (the dark under the upper lip of
+/// a dropped jaw's deep mouth).
 const GAP_DEEP_PX: [f32; 2] = [3.0, 8.0];
 
 /// The colour of the cavity a target opening wider than its donor shows at `m` (`sample` reads
-/// the donor). A gap of a few pixels between the donor's rows continues them: the donor's own
-/// mean colour within [`GAP_SEARCH_PX`] of its split line (the real mouth's darkness in this
-/// light), no lighter than [`GAP_LIGHTEST`] of the lips (a split on the teeth does not smear
-/// them into the gap); a deeper one ([`GAP_DEEP_PX`]) fades to the synthesised cavity's shade,
-/// as does a column where the donor's lips meet. The synthesised shade alone drew a gap of a
-/// pixel or two as a black line across a real open mouth, whose darkness reads several times
-/// lighter.
+/// the donor). Between the donor's rows it is the donor's own mean colour within
+/// [`GAP_SEARCH_PX`] of its split line (the real mouth's darkness in this light), no lighter than
+/// [`GAP_LIGHTEST`] of the lips (a split on the teeth does not smear them into the gap); a deeper
+/// gap ([`GAP_DEEP_PX`]) takes the synthesised cavity's shading down the opening on that colour
+/// (under the upper lip 0.44 of it, from halfway down the colour itself); where the donor's lips meet, the
+/// synthesised shade itself. The synthesised shade alone drew a gap of a pixel or two as a black
+/// line across a real open mouth, whose darkness reads several times lighter, and made the
+/// interior flicker as gaps opened and closed under speech.
 pub fn gap_colour(sample: impl Fn([f32; 2]) -> [f32; 3], m: &Warped, lips: [f32; 3]) -> [f32; 3] {
-    let shade = cavity(m.down, lips);
-    let deep = ((m.gap - GAP_DEEP_PX[0]) / (GAP_DEEP_PX[1] - GAP_DEEP_PX[0])).clamp(0.0, 1.0);
-    if !m.cavity_from_donor || deep >= 1.0 {
-        return shade;
+    if !m.cavity_from_donor {
+        return cavity(m.down, lips);
     }
     let mut sum = [0.0f32; 3];
     for dy in -GAP_SEARCH_PX..=GAP_SEARCH_PX {
@@ -388,7 +388,9 @@ pub fn gap_colour(sample: impl Fn([f32; 2]) -> [f32; 3], m: &Warped, lips: [f32;
     }
     let n = (2 * GAP_SEARCH_PX + 1) as f32;
     let own: [f32; 3] = std::array::from_fn(|k| (sum[k] / n).min(GAP_LIGHTEST * lips[k]));
-    mix(own, shade, deep)
+    let deep = ((m.gap - GAP_DEEP_PX[0]) / (GAP_DEEP_PX[1] - GAP_DEEP_PX[0])).clamp(0.0, 1.0);
+    let shading = (cavity(m.down, [1.0; 3])[0] / cavity(0.5, [1.0; 3])[0]).min(1.0);
+    own.map(|c| c * (1.0 - deep * (1.0 - shading)))
 }
 
 /// `a` with a share `t` of `b`.
@@ -467,15 +469,21 @@ mod tests {
             gap_colour(donor, &gap([4.0, 10.0], false), lips),
             cavity(0.05, lips)
         );
-        // A dropped jaw's deep gap is the dark of the mouth behind the teeth.
-        let deep = |height| Warped {
+        // A dropped jaw's deep gap is shaded down the opening: darker under the upper lip,
+        // the donor's own colour from the middle down.
+        let deep = |height, down| Warped {
             gap: height,
+            down,
             ..gap([4.0, 10.0], true)
         };
-        assert_eq!(gap_colour(donor, &deep(8.0), lips), cavity(0.05, lips));
-        let half = gap_colour(donor, &deep(5.5), lips);
+        let under_lip = cavity(0.05, lips)[0] / cavity(0.5, lips)[0];
+        assert!(under_lip > 0.4 && under_lip < 0.5);
+        let top = gap_colour(donor, &deep(8.0, 0.05), lips);
+        assert!((top[0] - under_lip * 55.0).abs() < 1e-3, "{top:?}");
+        assert_eq!(gap_colour(donor, &deep(8.0, 0.7), lips), dark);
+        let half = gap_colour(donor, &deep(5.5, 0.05), lips);
         assert!(
-            (half[0] - 0.5 * (55.0 + cavity(0.05, lips)[0])).abs() < 1e-3,
+            (half[0] - 0.5 * (1.0 + under_lip) * 55.0).abs() < 1e-3,
             "{half:?}"
         );
     }
