@@ -85,7 +85,7 @@ pub struct Rig {
 pub const ICT_RIG: &[u8] = include_bytes!("../../assets/face/ict_rig.bin");
 
 /// Recorded sha256 of [`ICT_RIG`].
-pub const ICT_RIG_SHA256: &str = "0fdd4158e9149f24887fd63f71e5acb1121c4111f67d32ea77fb457dc387b2bb";
+pub const ICT_RIG_SHA256: &str = "8fd2bec2e7cc2e81a62552b55c0c1f16467634b03c8d6f5e05aff8bd11a32f2a";
 
 /// Rounds of local relaxation [`Rig::shape`] tries on a folded patch before it scales the
 /// whole combination.
