@@ -488,7 +488,7 @@ fn exported_talking_clips_keep_their_closures_and_open_where_the_target_opens() 
             wanted / open.len() as f32,
             open.len()
         );
-        // Issue 18 asks 70 %; the tracker reads 68 % (d20) and 80 % (W009) of the mesh's
+        // Issue 18 asks 70 %; the tracker reads 70 % (d20) and 78 % (W009) of the mesh's
         // widening now that the white's shade is stretched between the new lids around the
         // iris kept in place (before: 60 % and 72 %, the uncovered rows alone stretched, which
         // drew a light streak under the raised lashes). This guards what it does
