@@ -371,10 +371,10 @@ const GAP_DEEP_PX: [f32; 2] = [3.0, 8.0];
 /// [`GAP_SEARCH_PX`] of its split line (the real mouth's darkness in this light), no lighter than
 /// [`GAP_LIGHTEST`] of the lips (a split on the teeth does not smear them into the gap); a deeper
 /// gap ([`GAP_DEEP_PX`]) takes the synthesised cavity's shading down the opening on that colour
-/// (under the upper lip 0.44 of it, from halfway down the colour itself); where the donor's lips meet, the
-/// synthesised shade itself. The synthesised shade alone drew a gap of a pixel or two as a black
-/// line across a real open mouth, whose darkness reads several times lighter, and made the
-/// interior flicker as gaps opened and closed under speech.
+/// (under the upper lip 0.44 of it, from halfway down the colour itself); where the donor's lips
+/// meet, the synthesised shade itself. The synthesised shade alone drew a gap of a pixel or two
+/// as a black line across a real open mouth, whose darkness reads several times lighter, and
+/// made the interior flicker as gaps opened and closed under speech.
 pub fn gap_colour(sample: impl Fn([f32; 2]) -> [f32; 3], m: &Warped, lips: [f32; 3]) -> [f32; 3] {
     if !m.cavity_from_donor {
         return cavity(m.down, lips);
