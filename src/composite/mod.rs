@@ -858,7 +858,95 @@ fn grow(mask: &Plane, reach: usize) -> Vec<bool> {
 
 #[cfg(test)]
 mod tests {
-    use super::relit;
+    use super::*;
+
+    /// A closed lid loop (corners at indices 0 and 8) of an eye centred at (`cx`, `cy`), `w` wide,
+    /// its upper lid `up` and its lower lid `down` pixels from the centre line.
+    fn lids(cx: f32, cy: f32, w: f32, up: f32, down: f32) -> Vec<[f32; 2]> {
+        let upper = (0..9).map(|i| {
+            let a = std::f32::consts::PI * i as f32 / 8.0;
+            [cx - 0.5 * w * a.cos(), cy - up * a.sin()]
+        });
+        let lower = (1..8).rev().map(|i| {
+            let a = std::f32::consts::PI * i as f32 / 8.0;
+            [cx - 0.5 * w * a.cos(), cy + down * a.sin()]
+        });
+        upper.chain(lower).collect()
+    }
+
+    #[test]
+    fn a_widened_eye_draws_its_white_once_and_its_iris_no_lighter_than_itself() {
+        // A narrow dim eye like d20's: skin around, a dark iris taller than the opening, the
+        // white beside it shaded under the upper lid and lighter toward the lower lid, whose
+        // blurred margin is light.
+        let (cx, cy, r) = (40.0, 20.0, 6.0);
+        let frame = RgbImage::from_fn(80, 40, |x, y| {
+            let (x, y) = (x as f32 + 0.5, y as f32 + 0.5);
+            let v = if (x - cx).powi(2) + (y - cy).powi(2) <= r * r {
+                if y > cy + 3.0 { 70.0 } else { 35.0 }
+            } else if (y - cy).abs() < 5.0 {
+                60.0 + 12.0 * (y - cy + 5.0)
+            } else {
+                150.0
+            };
+            image::Rgb([v as u8, (0.6 * v) as u8, (0.55 * v) as u8])
+        });
+        let src = lids(cx, cy, 36.0, 4.5, 4.5);
+        // The target raises the upper lid by 3 px.
+        let dst = lids(cx, cy, 36.0, 7.5, 4.5);
+        let rect = Rect {
+            x0: 0,
+            y0: 0,
+            x1: 80,
+            y1: 40,
+        };
+        let mut front = Plane::new(80, 40, 3);
+        let mut mask = Plane::new(80, 40, 1);
+        let eye = EyeOpening {
+            dst: &dst,
+            src: &src,
+            iris: Some([cx, cy, r]),
+            closing: false,
+        };
+        eye_layer(&frame, &eye, &rect, &mut front, &mut mask);
+        let luma = |x: usize, y: usize| {
+            let j = (y * 80 + x) * 3;
+            luminance([front.data[j], front.data[j + 1], front.data[j + 2]])
+        };
+        // Beside the iris the white lightens steadily from the upper lid's band down: its shade
+        // under the lid is drawn once (stretching only the uncovered rows drew it twice, a
+        // light streak under the raised lashes).
+        for x in [28, 30, 50, 52] {
+            let (top, bottom) = column_span(&dst, x as f32 + 0.5).unwrap();
+            let height = column_span(&src, x as f32 + 0.5)
+                .map(|(a, b)| b - a)
+                .unwrap();
+            let rows: Vec<usize> = (0..40)
+                .filter(|&y| {
+                    let q = y as f32 + 0.5;
+                    q > top + LID_BAND[0] * height && q < bottom - LID_BAND[1] * height
+                })
+                .collect();
+            assert!(rows.len() >= 4, "column {x}: {rows:?}");
+            for w in rows.windows(2) {
+                assert!(
+                    luma(x, w[1]) >= luma(x, w[0]) - 1.0,
+                    "column {x}: row {} {} then row {} {}",
+                    w[0],
+                    luma(x, w[0]),
+                    w[1],
+                    luma(x, w[1])
+                );
+            }
+        }
+        // Above the visible iris the drawn iris is no lighter than the iris's mean: its
+        // visible bottom blurs into the lower lid, and mirroring it drew a light line.
+        let iris_mean = 35.0 * (0.299 + 0.587 * 0.6 + 0.114 * 0.55);
+        for y in 13..16 {
+            assert!(luma(40, y) <= iris_mean + 2.0, "row {y}: {}", luma(40, y));
+        }
+        assert!(mask.data[13 * 80 + 40] > 0.0);
+    }
 
     #[test]
     fn relighting_changes_the_skins_brightness_and_keeps_its_hue() {
