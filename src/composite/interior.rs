@@ -5,7 +5,7 @@
 
 use crate::face::teeth::Teeth;
 use crate::fit::{Camera, Pose};
-use crate::render::{Lighting, Passes, ScreenMesh, pose_points, rasterize, vertex_normals};
+use crate::render::{Lighting, Passes, ScreenMesh, pose_points, rasterize_window, vertex_normals};
 
 /// Enamel's colour (0 … 1) under the frame's light; the light's level is the lit skin's
 /// luminance over [`SKIN_LUMA`] (the lighting carries the skin's albedo, and darker skin does
@@ -54,7 +54,8 @@ impl MouthInterior {
         pose_points(&[self.teeth.upper_edge()], pose, camera).1[0]
     }
 
-    /// The teeth for jaw `weights` under `pose`, rasterised into a `width` × `height` frame;
+    /// The teeth for jaw `weights` under `pose`, rasterised into a `width` × `height` frame
+    /// within `window` (x0, y0, x1, y1, inclusive: the pixels the layer will be asked for);
     /// `lip_depth`: the target inner lips' mean camera depth.
     pub fn render(
         &self,
@@ -62,6 +63,7 @@ impl MouthInterior {
         pose: &Pose,
         camera: &Camera,
         (width, height): (u32, u32),
+        window: [u32; 4],
         lip_depth: f32,
     ) -> TeethLayer {
         let (cam, xy, depth) = pose_points(&self.teeth.shape(weights), pose, camera);
@@ -83,7 +85,7 @@ impl MouthInterior {
             uvs: &uvs,
             triangles: &self.teeth.triangles,
         };
-        let passes = rasterize(&mesh, width, height);
+        let passes = rasterize_window(&mesh, width, height, window);
         TeethLayer { passes, lip_depth }
     }
 }
@@ -174,7 +176,14 @@ mod tests {
             &camera,
         );
         let (upper, lower) = (target.xy[13], target.xy[14]);
-        let layer = interior.render(&w, &pose, &camera, (512, 512), target.depth[13]);
+        let layer = interior.render(
+            &w,
+            &pose,
+            &camera,
+            (512, 512),
+            [0, 0, 511, 511],
+            target.depth[13],
+        );
         // Beside the gap between the central incisors, from the upper lip down: gum, the upper
         // incisor's crown (0.7 … 1.4 cm, at 23.3 px/cm here), then the tongue and cavity down
         // to the lower lip.

@@ -22,7 +22,7 @@ use crate::face::rig::{Rig, index};
 use crate::face::topology::{LEFT_EYE_LOWER, LEFT_EYE_UPPER, RIGHT_EYE_LOWER, RIGHT_EYE_UPPER};
 use crate::fit::{Camera, Pose};
 use crate::media::color::Rect;
-use crate::render::{Lighting, Passes, ScreenMesh, pose_mesh, rasterize};
+use crate::render::{Lighting, ScreenMesh, pose_mesh, rasterize, rasterize_with_normals};
 use interior::{MouthInterior, cavity};
 use mouth::{
     INNER_CORNER, MouthBank, MouthDonor, MouthShape, gap_colour, inner_lip_loop, inside,
@@ -228,13 +228,19 @@ impl FaceCompositor {
             uvs,
             triangles,
         };
-        let passes = rasterize(&mesh(&dst.normals[..]), fw, fh);
+        // With the warp, also the source normal of each target pixel's surface point, for
+        // relighting it.
+        let (passes, old_normals) = match self.appearance {
+            FaceAppearance::Warp => {
+                let (p, old) =
+                    rasterize_with_normals(&mesh(&dst.normals[..]), &src.normals, fw, fh);
+                (p, Some(old))
+            }
+            FaceAppearance::Albedo(_) => (rasterize(&mesh(&dst.normals[..]), fw, fh), None),
+        };
         if passes.width == 0 || passes.height == 0 {
             return None;
         }
-        // The source normal of each target pixel's surface point, for relighting the warp.
-        let old_normals: Option<Passes> = matches!(self.appearance, FaceAppearance::Warp)
-            .then(|| rasterize(&mesh(&src.normals[..]), fw, fh));
         let lips = inner_lip_loop();
         let mouth_dst: Vec<[f32; 2]> = lips.iter().map(|&i| dst.xy[i]).collect();
         let mouth_src: Vec<[f32; 2]> = lips.iter().map(|&i| src.xy[i]).collect();
@@ -272,7 +278,7 @@ impl FaceCompositor {
                     let c = bilinear(frame, passes.uv[i][0], passes.uv[i][1]);
                     let (now, before) = (
                         self.lighting.shading(passes.normal[i]),
-                        self.lighting.shading(old.normal[i]),
+                        self.lighting.shading(old[i]),
                     );
                     match self.relight {
                         Relight::Luminance => relit(c, now, before),
@@ -354,19 +360,20 @@ impl FaceCompositor {
             // lip raised above the upper incisors' edge uncovers.
             let raised =
                 column_span(&mouth_dst, incisors[0]).is_some_and(|(top, _)| top < incisors[1]);
+            let lo_x = lo[0].floor().max(rect.x0 as f32) as usize;
+            let hi_x = hi[0].ceil().min(rect.x1 as f32 - 1.0) as usize;
+            let lo_y = lo[1].floor().max(rect.y0 as f32) as usize;
+            let hi_y = hi[1].ceil().min(rect.y1 as f32 - 1.0) as usize;
             let teeth = (raised || shares(least).2 > 0.0).then(|| {
                 let lip_depth = lips_depth(&dst.depth, &inner_lip_loop());
+                let window = [lo_x, lo_y, hi_x, hi_y].map(|v| v as u32);
                 self.interior
-                    .render(target, pose, &self.camera, (fw, fh), lip_depth)
+                    .render(target, pose, &self.camera, (fw, fh), window, lip_depth)
             });
             let donor_warps = retrieval
                 .as_ref()
                 .filter(|_| trust > 0.0)
                 .map(|r| self.mouths.warps(r, &mouth_dst, incisors));
-            let lo_x = lo[0].floor().max(rect.x0 as f32) as usize;
-            let hi_x = hi[0].ceil().min(rect.x1 as f32 - 1.0) as usize;
-            let lo_y = lo[1].floor().max(rect.y0 as f32) as usize;
-            let hi_y = hi[1].ceil().min(rect.y1 as f32 - 1.0) as usize;
             for x in lo_x..=hi_x {
                 let column = column_span(&mouth_dst, x as f32 + 0.5);
                 // A slit of a column (under THIN_OPENING pixels tall) shows what the source
@@ -845,12 +852,27 @@ fn grow(mask: &Plane, reach: usize) -> Vec<bool> {
             rows[y * w + x] = near_prev || near_next;
         }
     }
+    // Columns: a running count per column of the marked rows within `reach` of row y.
     let mut out = vec![false; w * h];
-    for x in 0..w {
-        for y in 0..h {
-            let lo = y.saturating_sub(reach);
-            let hi = (y + reach).min(h - 1);
-            out[y * w + x] = (lo..=hi).any(|yy| rows[yy * w + x]);
+    let mut count = vec![0usize; w];
+    for y in 0..h.min(reach) {
+        for x in 0..w {
+            count[x] += usize::from(rows[y * w + x]);
+        }
+    }
+    for y in 0..h {
+        if y + reach < h {
+            for x in 0..w {
+                count[x] += usize::from(rows[(y + reach) * w + x]);
+            }
+        }
+        if y > reach {
+            for x in 0..w {
+                count[x] -= usize::from(rows[(y - reach - 1) * w + x]);
+            }
+        }
+        for x in 0..w {
+            out[y * w + x] = count[x] > 0;
         }
     }
     out

@@ -25,10 +25,6 @@ impl Plane {
             channels,
         }
     }
-
-    fn at(&self, x: usize, y: usize, c: usize) -> f32 {
-        self.data[(y * self.width + x) * self.channels + c]
-    }
 }
 
 /// Binomial weights of the 5-tap filter.
@@ -50,78 +46,111 @@ fn reflect(i: isize, n: usize) -> usize {
     i.clamp(0, n - 1) as usize
 }
 
+/// The source indices (reflected at the edges) of the five taps around `2 i` for each of the
+/// `n_out` kept samples of an axis `n` long.
+fn reduce_taps(n_out: usize, n: usize) -> Vec<[usize; 5]> {
+    (0..n_out)
+        .map(|i| std::array::from_fn(|k| reflect(2 * i as isize + k as isize - 2, n)))
+        .collect()
+}
+
 /// Blurs with the separable binomial filter and keeps every other pixel.
 fn reduce(p: &Plane) -> Plane {
     let (w, h, ch) = (p.width, p.height, p.channels);
     let (nw, nh) = (w.div_ceil(2), h.div_ceil(2));
     // Horizontal pass at the kept columns, then vertical at the kept rows.
     let mut mid = Plane::new(nw, h, ch);
+    let columns = reduce_taps(nw, w);
     for y in 0..h {
-        for x in 0..nw {
+        let row = &p.data[y * w * ch..(y + 1) * w * ch];
+        let out = &mut mid.data[y * nw * ch..(y + 1) * nw * ch];
+        for (x, taps) in columns.iter().enumerate() {
             for c in 0..ch {
                 let mut s = 0.0;
-                for (k, t) in TAPS.iter().enumerate() {
-                    s += t * p.at(reflect(2 * x as isize + k as isize - 2, w), y, c);
+                for (t, &j) in TAPS.iter().zip(taps) {
+                    s += t * row[j * ch + c];
                 }
-                mid.data[(y * nw + x) * ch + c] = s;
+                out[x * ch + c] = s;
             }
         }
     }
     let mut out = Plane::new(nw, nh, ch);
-    for y in 0..nh {
-        for x in 0..nw {
-            for c in 0..ch {
-                let mut s = 0.0;
-                for (k, t) in TAPS.iter().enumerate() {
-                    s += t * mid.at(x, reflect(2 * y as isize + k as isize - 2, h), c);
-                }
-                out.data[(y * nw + x) * ch + c] = s;
+    let stride = nw * ch;
+    for (y, taps) in reduce_taps(nh, h).iter().enumerate() {
+        let rows = taps.map(|j| &mid.data[j * stride..(j + 1) * stride]);
+        for (i, o) in out.data[y * stride..(y + 1) * stride]
+            .iter_mut()
+            .enumerate()
+        {
+            let mut s = 0.0;
+            for (t, r) in TAPS.iter().zip(&rows) {
+                s += t * r[i];
             }
+            *o = s;
         }
     }
     out
+}
+
+/// How output index `i` of a doubled axis reads the `n` inputs: even `i` → taps (1, 6, 1) / 8
+/// around `i / 2`, odd `i` → (4, 4) / 8 between `(i − 1) / 2` and `(i + 1) / 2` (indices
+/// reflected at the edges).
+#[derive(Clone, Copy)]
+enum Interpolate {
+    Centre([usize; 3]),
+    Between([usize; 2]),
+}
+
+fn expand_taps(n_out: usize, n: usize) -> Vec<Interpolate> {
+    (0..n_out)
+        .map(|i| {
+            let half = (i / 2) as isize;
+            if i % 2 == 0 {
+                Interpolate::Centre([half - 1, half, half + 1].map(|j| reflect(j, n)))
+            } else {
+                Interpolate::Between([half, half + 1].map(|j| reflect(j, n)))
+            }
+        })
+        .collect()
 }
 
 /// Doubles a plane to `width` × `height` (zero insertion and the binomial filter × 4, done as
 /// the equivalent two-tap / three-tap interpolation per parity).
 fn expand(p: &Plane, width: usize, height: usize) -> Plane {
     let ch = p.channels;
-    let sample = |q: &Plane, x: usize, y: usize, c: usize, horizontal: bool| -> f32 {
-        // Output index i maps to input i / 2: even i → taps (1, 6, 1)/8 around i/2, odd i →
-        // (4, 4)/8 between (i − 1)/2 and (i + 1)/2.
-        let (n, i) = if horizontal {
-            (q.width, x)
-        } else {
-            (q.height, y)
-        };
-        let get = |j: isize| {
-            let j = reflect(j, n);
-            if horizontal {
-                q.at(j, y, c)
-            } else {
-                q.at(x, j, c)
-            }
-        };
-        let half = (i / 2) as isize;
-        if i % 2 == 0 {
-            (get(half - 1) + 6.0 * get(half) + get(half + 1)) / 8.0
-        } else {
-            (get(half) + get(half + 1)) / 2.0
-        }
-    };
     let mut mid = Plane::new(width, p.height, ch);
+    let columns = expand_taps(width, p.width);
     for y in 0..p.height {
-        for x in 0..width {
+        let row = &p.data[y * p.width * ch..(y + 1) * p.width * ch];
+        let out = &mut mid.data[y * width * ch..(y + 1) * width * ch];
+        for (x, taps) in columns.iter().enumerate() {
             for c in 0..ch {
-                mid.data[(y * width + x) * ch + c] = sample(p, x, y, c, true);
+                out[x * ch + c] = match *taps {
+                    Interpolate::Centre([a, b, d]) => {
+                        (row[a * ch + c] + 6.0 * row[b * ch + c] + row[d * ch + c]) / 8.0
+                    }
+                    Interpolate::Between([a, b]) => (row[a * ch + c] + row[b * ch + c]) / 2.0,
+                };
             }
         }
     }
     let mut out = Plane::new(width, height, ch);
-    for y in 0..height {
-        for x in 0..width {
-            for c in 0..ch {
-                out.data[(y * width + x) * ch + c] = sample(&mid, x, y, c, false);
+    let stride = width * ch;
+    let row = |j: usize| &mid.data[j * stride..(j + 1) * stride];
+    for (y, taps) in expand_taps(height, p.height).iter().enumerate() {
+        let o = &mut out.data[y * stride..(y + 1) * stride];
+        match *taps {
+            Interpolate::Centre([a, b, d]) => {
+                let (ra, rb, rd) = (row(a), row(b), row(d));
+                for i in 0..stride {
+                    o[i] = (ra[i] + 6.0 * rb[i] + rd[i]) / 8.0;
+                }
+            }
+            Interpolate::Between([a, b]) => {
+                let (ra, rb) = (row(a), row(b));
+                for i in 0..stride {
+                    o[i] = (ra[i] + rb[i]) / 2.0;
+                }
             }
         }
     }

@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 
 use crate::face::topology::Template;
 use crate::fit::{Camera, Pose};
-pub use raster::{Passes, ScreenMesh, rasterize};
+pub use raster::{Passes, ScreenMesh, rasterize, rasterize_window, rasterize_with_normals};
 pub use shading::{Lighting, sh_basis};
 
 /// Smooth vertex normals (area-weighted) of a mesh, unit length, oriented like the triangles'
@@ -216,5 +216,51 @@ mod tests {
         assert!(passes.coverage[at] < 1.0, "mouth opening covered");
         // The passes cover the face's rectangle only.
         assert!(passes.width < 400 && passes.height < 400);
+    }
+
+    #[test]
+    fn a_window_and_a_second_normal_set_change_no_pixel() {
+        // The face at a slant, rasterised whole, within a window over its mouth, and with the
+        // flipped normals as a second set: each pixel the same, bit for bit.
+        let template = Template::bundled();
+        let camera = Camera::centred(800.0, 400, 400);
+        let pose = Pose {
+            rotation_deg: [12.0, -20.0, 4.0],
+            translation_cm: [1.0, -2.0, -40.0],
+        };
+        let posed = pose_mesh(&template, &template.mesh.positions, &pose, &camera);
+        let flipped: Vec<[f32; 3]> = posed.normals.iter().map(|n| n.map(|c| -c)).collect();
+        let mesh = |normals| ScreenMesh {
+            xy: &posed.xy,
+            depth: &posed.depth,
+            normals,
+            uvs: &template.mesh.uvs,
+            triangles: &template.triangles,
+        };
+        let whole = rasterize(&mesh(&posed.normals[..]), 400, 400);
+        let (paired, other) = rasterize_with_normals(&mesh(&posed.normals[..]), &flipped, 400, 400);
+        assert_eq!(paired, whole);
+        assert_eq!(other, rasterize(&mesh(&flipped[..]), 400, 400).normal);
+        let mouth = posed.xy[13].map(|v| v as u32);
+        let window = [mouth[0] - 40, mouth[1] - 20, mouth[0] + 40, mouth[1] + 20];
+        let part = rasterize_window(&mesh(&posed.normals[..]), 400, 400, window);
+        assert!(
+            part.width <= 81 && part.height <= 41,
+            "{}x{}",
+            part.width,
+            part.height
+        );
+        let mut covered = 0;
+        for y in window[1]..=window[3] {
+            for x in window[0]..=window[2] {
+                let (i, j) = (whole.index(x, y).unwrap(), part.index(x, y).unwrap());
+                assert_eq!(part.coverage[j], whole.coverage[i], "coverage at {x},{y}");
+                assert_eq!(part.depth[j], whole.depth[i]);
+                assert_eq!(part.normal[j], whole.normal[i]);
+                assert_eq!(part.uv[j], whole.uv[i]);
+                covered += usize::from(part.coverage[j] > 0.0);
+            }
+        }
+        assert!(covered > 1000, "{covered}");
     }
 }

@@ -80,7 +80,8 @@ struct Prepared {
     bbox: [i32; 4],
 }
 
-fn prepare(mesh: &ScreenMesh, t: [u32; 3], width: u32, height: u32) -> Option<Prepared> {
+/// `window`: the pixels (x0, y0, x1, y1, inclusive) to cover.
+fn prepare(mesh: &ScreenMesh, t: [u32; 3], window: [i32; 4]) -> Option<Prepared> {
     let idx = t.map(|i| i as usize);
     if idx
         .iter()
@@ -99,10 +100,10 @@ fn prepare(mesh: &ScreenMesh, t: [u32; 3], width: u32, height: u32) -> Option<Pr
     let y0 = p.iter().map(|q| q[1]).fold(f32::MAX, f32::min).floor() as i32;
     let y1 = p.iter().map(|q| q[1]).fold(f32::MIN, f32::max).ceil() as i32;
     let bbox = [
-        x0.max(0),
-        y0.max(0),
-        x1.min(width as i32 - 1),
-        y1.min(height as i32 - 1),
+        x0.max(window[0]),
+        y0.max(window[1]),
+        x1.min(window[2]),
+        y1.min(window[3]),
     ];
     if bbox[0] > bbox[2] || bbox[1] > bbox[3] {
         return None;
@@ -124,6 +125,22 @@ impl Prepared {
         [w0, w1, 1.0 - w0 - w1]
     }
 
+    /// The barycentric coordinates of a point inside the triangle (as [`Self::barycentric`]),
+    /// none outside; stops at the first negative one.
+    fn covering(&self, x: f32, y: f32) -> Option<[f32; 3]> {
+        let [a, b, c] = self.p;
+        let w0 = ((b[0] - x) * (c[1] - y) - (c[0] - x) * (b[1] - y)) * self.inv_area;
+        if w0 < 0.0 {
+            return None;
+        }
+        let w1 = ((c[0] - x) * (a[1] - y) - (a[0] - x) * (c[1] - y)) * self.inv_area;
+        if w1 < 0.0 {
+            return None;
+        }
+        let w2 = 1.0 - w0 - w1;
+        (w2 >= 0.0).then_some([w0, w1, w2])
+    }
+
     /// Perspective-correct weights from screen-space ones, and 1 / depth.
     fn perspective(&self, w: [f32; 3]) -> ([f32; 3], f32) {
         let q = [
@@ -138,11 +155,49 @@ impl Prepared {
 
 /// Rasterises `mesh` into a `width` × `height` frame (passes cover the mesh's rectangle).
 pub fn rasterize(mesh: &ScreenMesh, width: u32, height: u32) -> Passes {
+    rasterize_with(mesh, None, width, height, None).0
+}
+
+/// Rasterises `mesh` like [`rasterize`], only the frame pixels in `window` (x0, y0, x1, y1,
+/// inclusive): each of them exactly as [`rasterize`] would, none outside (a caller that reads a
+/// small part of a large mesh pays for that part).
+pub fn rasterize_window(mesh: &ScreenMesh, width: u32, height: u32, window: [u32; 4]) -> Passes {
+    rasterize_with(mesh, None, width, height, Some(window)).0
+}
+
+/// Rasterises `mesh` like [`rasterize`] and interpolates a second set of vertex normals,
+/// `other_normals`, over the same visible surface (the compositor relights a warped source pixel
+/// by its normal in the target and in the source frame): one pass instead of two.
+pub fn rasterize_with_normals(
+    mesh: &ScreenMesh,
+    other_normals: &[[f32; 3]],
+    width: u32,
+    height: u32,
+) -> (Passes, Vec<[f32; 3]>) {
+    rasterize_with(mesh, Some(other_normals), width, height, None)
+}
+
+fn rasterize_with(
+    mesh: &ScreenMesh,
+    other_normals: Option<&[[f32; 3]]>,
+    width: u32,
+    height: u32,
+    window: Option<[u32; 4]>,
+) -> (Passes, Vec<[f32; 3]>) {
+    let frame = [0, 0, width as i32 - 1, height as i32 - 1];
+    let window = window.map_or(frame, |w| {
+        [
+            (w[0] as i32).max(frame[0]),
+            (w[1] as i32).max(frame[1]),
+            (w[2] as i32).min(frame[2]),
+            (w[3] as i32).min(frame[3]),
+        ]
+    });
     let prepared: Vec<(usize, Prepared)> = mesh
         .triangles
         .iter()
         .enumerate()
-        .filter_map(|(k, &t)| prepare(mesh, t, width, height).map(|p| (k, p)))
+        .filter_map(|(k, &t)| prepare(mesh, t, window).map(|p| (k, p)))
         .collect();
     let (mut x0, mut y0, mut x1, mut y1) = (i32::MAX, i32::MAX, -1, -1);
     for (_, t) in &prepared {
@@ -173,31 +228,49 @@ pub fn rasterize(mesh: &ScreenMesh, width: u32, height: u32) -> Passes {
         normal: vec![[0.0; 3]; n],
         uv: vec![[0.0; 2]; n],
     };
+    let mut other = vec![[0.0f32; 3]; if other_normals.is_some() { n } else { 0 }];
     if n == 0 {
-        return passes;
+        return (passes, other);
     }
     let w = rw as usize;
     let band_px = BAND as usize * w;
+    let bands = n.div_ceil(band_px);
     let origin = (rx as i32, ry as i32);
-    passes
+    let mut other_bands: Vec<&mut [[f32; 3]]> = if other.is_empty() {
+        (0..bands).map(|_| &mut [][..]).collect()
+    } else {
+        other.chunks_mut(band_px).collect()
+    };
+    let outs: Vec<BandOut> = passes
         .coverage
-        .par_chunks_mut(band_px)
-        .zip(passes.depth.par_chunks_mut(band_px))
-        .zip(passes.normal.par_chunks_mut(band_px))
-        .zip(passes.uv.par_chunks_mut(band_px))
-        .enumerate()
-        .for_each(|(band, (((coverage, depth), normal), uv))| {
-            let y_start = origin.1 + band as i32 * BAND as i32;
-            let rows = (coverage.len() / w) as i32;
-            let out = BandOut {
-                coverage,
-                depth,
-                normal,
-                uv,
-            };
-            render_band(mesh, &prepared, w, origin.0, y_start, rows, out);
-        });
-    passes
+        .chunks_mut(band_px)
+        .zip(passes.depth.chunks_mut(band_px))
+        .zip(passes.normal.chunks_mut(band_px))
+        .zip(passes.uv.chunks_mut(band_px))
+        .zip(other_bands.drain(..))
+        .map(|((((coverage, depth), normal), uv), other)| BandOut {
+            coverage,
+            depth,
+            normal,
+            uv,
+            other,
+        })
+        .collect();
+    outs.into_par_iter().enumerate().for_each(|(band, out)| {
+        let y_start = origin.1 + band as i32 * BAND as i32;
+        let rows = (out.coverage.len() / w) as i32;
+        render_band(
+            mesh,
+            other_normals,
+            &prepared,
+            w,
+            origin.0,
+            y_start,
+            rows,
+            out,
+        );
+    });
+    (passes, other)
 }
 
 struct BandOut<'a> {
@@ -205,12 +278,30 @@ struct BandOut<'a> {
     depth: &'a mut [f32],
     normal: &'a mut [[f32; 3]],
     uv: &'a mut [[f32; 2]],
+    /// The second normals' pass (empty when there are none).
+    other: &'a mut [[f32; 3]],
+}
+
+/// The unit normal interpolated with weights `pw` from the corners `t` of `normals`.
+fn interpolated_normal(normals: &[[f32; 3]], t: [usize; 3], pw: [f32; 3]) -> [f32; 3] {
+    let mut nrm = [0.0f32; 3];
+    for (corner, &v) in t.iter().enumerate() {
+        for (acc, &x) in nrm.iter_mut().zip(&normals[v]) {
+            *acc += pw[corner] * x;
+        }
+    }
+    let len = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2])
+        .sqrt()
+        .max(1e-12);
+    nrm.map(|c| c / len)
 }
 
 /// Renders rows `y_start ..` (frame coordinates) of a band whose pixels start at frame column
 /// `x_origin`, `w` pixels wide.
+#[allow(clippy::too_many_arguments)]
 fn render_band(
     mesh: &ScreenMesh,
+    other_normals: Option<&[[f32; 3]]>,
     prepared: &[(usize, Prepared)],
     w: usize,
     x_origin: i32,
@@ -223,6 +314,7 @@ fn render_band(
         depth,
         normal,
         uv,
+        other,
     } = out;
     let y_end = y_start + rows - 1;
     let samples = coverage.len() * SAMPLES.len();
@@ -240,10 +332,9 @@ fn render_band(
             for x in x0..=x1 {
                 let pixel = (y - y_start) as usize * w + (x - x_origin) as usize;
                 for (s, off) in SAMPLES.iter().enumerate() {
-                    let b = tri.barycentric(x as f32 + off[0], y as f32 + off[1]);
-                    if b[0] < 0.0 || b[1] < 0.0 || b[2] < 0.0 {
+                    let Some(b) = tri.covering(x as f32 + off[0], y as f32 + off[1]) else {
                         continue;
-                    }
+                    };
                     let inv =
                         b[0] * tri.inv_depth[0] + b[1] * tri.inv_depth[1] + b[2] * tri.inv_depth[2];
                     let k = pixel * SAMPLES.len() + s;
@@ -278,20 +369,16 @@ fn render_band(
         let (pw, inv) = tri.perspective(tri.barycentric(x, y));
         depth[pixel] = 1.0 / inv.max(1e-12);
         let t = mesh.triangles[*tri_index].map(|i| i as usize);
-        let mut nrm = [0.0f32; 3];
         let mut tex = [0.0f32; 2];
         for (corner, &v) in t.iter().enumerate() {
-            for (acc, &x) in nrm.iter_mut().zip(&mesh.normals[v]) {
-                *acc += pw[corner] * x;
-            }
             for (acc, &x) in tex.iter_mut().zip(&mesh.uvs[v]) {
                 *acc += pw[corner] * x;
             }
         }
-        let len = (nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2])
-            .sqrt()
-            .max(1e-12);
-        normal[pixel] = nrm.map(|c| c / len);
+        normal[pixel] = interpolated_normal(mesh.normals, t, pw);
         uv[pixel] = tex;
+        if let Some(normals) = other_normals {
+            other[pixel] = interpolated_normal(normals, t, pw);
+        }
     }
 }

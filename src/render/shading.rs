@@ -40,8 +40,15 @@ impl Lighting {
     /// The shading (irradiance) of each channel at a unit normal.
     pub fn shading(&self, n: [f32; 3]) -> [f32; 3] {
         let y = sh_basis(n);
-        self.coefficients
-            .map(|l| l.iter().zip(&y).map(|(a, b)| a * b).sum())
+        // Summed in basis order, as `Iterator::sum` would (the hot loop of the compositor).
+        std::array::from_fn(|c| {
+            let l = &self.coefficients[c];
+            let mut s = l[0] * y[0];
+            for k in 1..9 {
+                s += l[k] * y[k];
+            }
+            s
+        })
     }
 
     /// The colour of a surface point: albedo times shading, per channel.
