@@ -88,12 +88,20 @@ pub fn run_export(options: &BenchOptions) -> anyhow::Result<Vec<ExportBenchRow>>
             .step_by(4)
             .map(|n| Ok((n, reader.frame(n)?.image)))
             .collect::<anyhow::Result<_>>()?;
-        let start = Instant::now();
-        let mut composed = 0usize;
-        for (n, mut img) in images {
-            composed += usize::from(edit.compose(n, &mut img).is_some());
-        }
-        let composite_ms = start.elapsed().as_secs_f64() * 1e3 / composed.max(1) as f64;
+        // In a pool of one thread: the rasteriser's bands would otherwise share both cores.
+        let one_thread = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .context("starting a one-thread pool")?;
+        let (composed, seconds) = one_thread.install(|| {
+            let start = Instant::now();
+            let mut composed = 0usize;
+            for (n, mut img) in images {
+                composed += usize::from(edit.compose(n, &mut img).is_some());
+            }
+            (composed, start.elapsed().as_secs_f64())
+        });
+        let composite_ms = seconds * 1e3 / composed.max(1) as f64;
         let preview_ms = preview_latency(&p, &project, frames)?;
         let mut best_export = 0.0f64;
         let mut best_ffmpeg = 0.0f64;
