@@ -667,7 +667,8 @@ fn keep_lids_open(lids: &LidRows, neutral: [f64; 2], source: &[f64], out: &mut [
             {
                 lift_lid(rows[wide], &mut out[wide], &mut short);
             }
-            if short <= 0.0 {
+            // Below rounding (a lift that made the shortfall up leaves ~1e-17 cm of it).
+            if short <= 1e-12 {
                 break;
             }
             let Some(k) = slot(lid) else {
