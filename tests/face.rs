@@ -660,10 +660,11 @@ fn lid_apertures_follow_the_target_in_photos() {
         }
     }
     // A squint narrows the re-tracked lids as much as the mesh (issue 18 asks ≥ 70 %). A widened
-    // eye reads 33–47 % of the mesh's opening on this 512-pixel portrait (7-pixel apertures), now
+    // eye reads 33–49 % of the mesh's opening on this 512-pixel portrait (7-pixel apertures), now
     // that the uncovered eyeball is the tracked iris's disk and the white above it (FACS AU 5's
-    // sign); the iris smeared upward read 47–68 %, the tracker taking the dark smear for an open
-    // eye. Below the issue's 70 %, which stays open (docs/COMPOSITE.md); this guards what it does.
+    // sign), the white averaged over neighbouring columns; the iris smeared upward read 47–68 %,
+    // the tracker taking the dark smear for an open eye. Below the issue's 70 %, which stays
+    // open (docs/COMPOSITE.md); this guards what it does.
     for (shape, w, seen, wanted) in changes {
         assert!(wanted.abs() > 0.5, "{shape} {w}: the mesh barely moves");
         let floor = if shape == "eyeSquint" { 0.7 } else { 0.3 };

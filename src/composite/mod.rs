@@ -531,6 +531,9 @@ const IRIS_OVER_WIDTH: f32 = 0.21;
 /// from the nearest visible row.
 const SEAM_PX: f32 = 2.0;
 
+/// Columns on each side over which a widened eye's stretched white is averaged.
+const WHITE_SPREAD_PX: i32 = 1;
+
 /// The source eyeBlink from which an eye is closing (as in `transform::keep_blinks`): its
 /// opening shows lashes rather than an eyeball to extend (the fit's lids lag a fast blink).
 const CLOSING_EYE: f32 = 0.3;
@@ -698,7 +701,7 @@ impl Iris {
     ) -> [f32; 3] {
         if !self.covers(q[0], q[1]) {
             if !self.covers(sx, stretched) {
-                return bilinear(frame, sx, stretched);
+                return self.stretched_white(frame, src, sx, stretched);
             }
             // The stretched row is iris here: the white just beside the iris on that row.
             let dy = stretched - self.centre[1];
@@ -727,6 +730,32 @@ impl Iris {
         let nearest = q[1].clamp(shown.0, shown.1);
         let t = ((q[1] - nearest).abs() / SEAM_PX).min(1.0);
         mouth::mix(self.no_lighter(bilinear(frame, sx, nearest)), iris, t)
+    }
+
+    /// The white at source row `y` of column `sx`, averaged over the columns within
+    /// [`WHITE_SPREAD_PX`] whose row `y` is white (inside the opening `src`, outside the iris):
+    /// stretched onto a taller opening, the white's column-to-column texture (a lash's shadow,
+    /// the limbus's blur) would otherwise become vertical bars.
+    fn stretched_white(&self, frame: &RgbImage, src: &[[f32; 2]], sx: f32, y: f32) -> [f32; 3] {
+        let mut sum = [0.0f32; 3];
+        let mut n = 0.0f32;
+        for k in -WHITE_SPREAD_PX..=WHITE_SPREAD_PX {
+            let x = sx + k as f32;
+            let white = !self.covers(x, y)
+                && column_span(src, x).is_some_and(|(s0, s1)| (s0..=s1).contains(&y));
+            if white {
+                let c = bilinear(frame, x, y);
+                for (acc, v) in sum.iter_mut().zip(c) {
+                    *acc += v;
+                }
+                n += 1.0;
+            }
+        }
+        if n == 0.0 {
+            bilinear(frame, sx, y)
+        } else {
+            sum.map(|v| v / n)
+        }
     }
 
     /// `c` darkened to at most the iris's mean luminance.
@@ -896,6 +925,38 @@ mod tests {
         upper.chain(lower).collect()
     }
 
+    /// The eye layer of an 80 × 40 `frame` whose eye opens `src` and the target `dst`, its
+    /// iris `[x, y, radius]`: the front plane and the mask.
+    fn eye_layer_of(
+        frame: &RgbImage,
+        src: &[[f32; 2]],
+        dst: &[[f32; 2]],
+        iris: [f32; 3],
+    ) -> (Plane, Plane) {
+        let rect = Rect {
+            x0: 0,
+            y0: 0,
+            x1: 80,
+            y1: 40,
+        };
+        let mut front = Plane::new(80, 40, 3);
+        let mut mask = Plane::new(80, 40, 1);
+        let eye = EyeOpening {
+            dst,
+            src,
+            iris: Some(iris),
+            closing: false,
+        };
+        eye_layer(frame, &eye, &rect, &mut front, &mut mask);
+        (front, mask)
+    }
+
+    /// Luminance of pixel (`x`, `y`) of an 80-pixel-wide colour plane.
+    fn luma_at(front: &Plane, x: usize, y: usize) -> f32 {
+        let j = (y * 80 + x) * 3;
+        luminance([front.data[j], front.data[j + 1], front.data[j + 2]])
+    }
+
     #[test]
     fn a_widened_eye_draws_its_white_once_and_its_iris_no_lighter_than_itself() {
         // A narrow dim eye like d20's: skin around, a dark iris taller than the opening, the
@@ -916,25 +977,8 @@ mod tests {
         let src = lids(cx, cy, 36.0, 4.5, 4.5);
         // The target raises the upper lid by 3 px.
         let dst = lids(cx, cy, 36.0, 7.5, 4.5);
-        let rect = Rect {
-            x0: 0,
-            y0: 0,
-            x1: 80,
-            y1: 40,
-        };
-        let mut front = Plane::new(80, 40, 3);
-        let mut mask = Plane::new(80, 40, 1);
-        let eye = EyeOpening {
-            dst: &dst,
-            src: &src,
-            iris: Some([cx, cy, r]),
-            closing: false,
-        };
-        eye_layer(&frame, &eye, &rect, &mut front, &mut mask);
-        let luma = |x: usize, y: usize| {
-            let j = (y * 80 + x) * 3;
-            luminance([front.data[j], front.data[j + 1], front.data[j + 2]])
-        };
+        let (front, mask) = eye_layer_of(&frame, &src, &dst, [cx, cy, r]);
+        let luma = |x: usize, y: usize| luma_at(&front, x, y);
         // Beside the iris the white lightens steadily from the upper lid's band down: its shade
         // under the lid is drawn once (stretching only the uncovered rows drew it twice, a
         // light streak under the raised lashes).
@@ -968,6 +1012,43 @@ mod tests {
             assert!(luma(40, y) <= iris_mean + 2.0, "row {y}: {}", luma(40, y));
         }
         assert!(mask.data[13 * 80 + 40] > 0.0);
+    }
+
+    #[test]
+    fn a_widened_eyes_white_keeps_no_bars_of_its_columns_texture() {
+        // A bright eye like the astronaut's: its white's columns alternate light and grey (a
+        // lash's shadow, the limbus's blur) and the target opens it half as tall again.
+        let (cx, cy, r) = (40.0, 20.0, 4.0);
+        let frame = RgbImage::from_fn(80, 40, |x, y| {
+            let (xf, yf) = (x as f32 + 0.5, y as f32 + 0.5);
+            let v = if (xf - cx).powi(2) + (yf - cy).powi(2) <= r * r {
+                60.0
+            } else if (yf - cy).abs() < 5.0 {
+                if x % 2 == 0 { 230.0 } else { 170.0 }
+            } else {
+                190.0
+            };
+            image::Rgb([v as u8, (0.9 * v) as u8, (0.85 * v) as u8])
+        });
+        let src = lids(cx, cy, 36.0, 4.5, 4.5);
+        let dst = lids(cx, cy, 36.0, 9.0, 4.5);
+        let (front, _) = eye_layer_of(&frame, &src, &dst, [cx, cy, r]);
+        let luma = |x: usize, y: usize| luma_at(&front, x, y);
+        // Along the row through the iris's top, in the white beside it: the source's columns
+        // differ by 60 levels (55 in luminance, as they stay when the columns are stretched
+        // alone), the stretched white's neighbours by a third of that.
+        let y = 15;
+        let steps: Vec<f32> = (27..33)
+            .chain(47..53)
+            .map(|x| (luma(x + 1, y) - luma(x, y)).abs())
+            .collect();
+        let worst = steps.iter().copied().fold(0.0, f32::max);
+        assert!(worst < 25.0, "column-to-column steps {steps:?}");
+        assert!(
+            luma(25, y) > 150.0,
+            "the white stays white: {}",
+            luma(25, y)
+        );
     }
 
     #[test]

@@ -85,7 +85,7 @@ pub struct Rig {
 pub const ICT_RIG: &[u8] = include_bytes!("../../assets/face/ict_rig.bin");
 
 /// Recorded sha256 of [`ICT_RIG`].
-pub const ICT_RIG_SHA256: &str = "8fd2bec2e7cc2e81a62552b55c0c1f16467634b03c8d6f5e05aff8bd11a32f2a";
+pub const ICT_RIG_SHA256: &str = "6c375cb9e3f86798ecff1b583e432d8cf935a757ad590e8be2701feaaabc34d0";
 
 /// Rounds of local relaxation [`Rig::shape`] tries on a folded patch before it scales the
 /// whole combination.
