@@ -660,7 +660,7 @@ fn lid_apertures_follow_the_target_in_photos() {
         }
     }
     // A squint narrows the re-tracked lids as much as the mesh (issue 18 asks ≥ 70 %). A widened
-    // eye reads 33–49 % of the mesh's opening on this 512-pixel portrait (7-pixel apertures), now
+    // eye reads 32–49 % of the mesh's opening on this 512-pixel portrait (7-pixel apertures), now
     // that the uncovered eyeball is the tracked iris's disk and the white above it (FACS AU 5's
     // sign), the white averaged over neighbouring columns; the iris smeared upward read 47–68 %,
     // the tracker taking the dark smear for an open eye. Below the issue's 70 %, which stays

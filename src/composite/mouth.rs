@@ -361,6 +361,12 @@ const GAP_SEARCH_PX: i32 = 2;
 /// channel (a real open mouth on d20 reads about half its lips' red).
 const GAP_LIGHTEST: f32 = 0.6;
 
+/// The gap's shade, as a fraction of the lips' colour, where the donor's split lies on its
+/// teeth (its mean there as light as the lips or lighter: no darkness of its own to show): a dark
+/// line between parted teeth rows. Capped at [`GAP_LIGHTEST`] instead, the gap between the
+/// bundled astronaut's parted teeth was a flat mauve-grey band.
+const GAP_BETWEEN_TEETH: f32 = 0.3;
+
 /// Gap heights (target pixels) up to which the cavity is the donor's own colour, and from which
 /// it takes the synthesised cavity's shading down the opening (the dark under the upper lip of
 /// a dropped jaw's deep mouth).
@@ -369,7 +375,8 @@ const GAP_DEEP_PX: [f32; 2] = [3.0, 8.0];
 /// The colour of the cavity a target opening wider than its donor shows at `m` (`sample` reads
 /// the donor). Between the donor's rows it is the donor's own mean colour within
 /// [`GAP_SEARCH_PX`] of its split line (the real mouth's darkness in this light), no lighter than
-/// [`GAP_LIGHTEST`] of the lips (a split on the teeth does not smear them into the gap); a deeper
+/// [`GAP_LIGHTEST`] of the lips (a split on the teeth does not smear them into the gap, and
+/// takes [`GAP_BETWEEN_TEETH`] of the lips as the split turns from cavity to teeth); a deeper
 /// gap ([`GAP_DEEP_PX`]) takes the synthesised cavity's shading down the opening on that colour
 /// (under the upper lip 0.44 of it, from halfway down the colour itself); where the donor's lips
 /// meet, the synthesised shade itself. The synthesised shade alone drew a gap of a pixel or two
@@ -387,7 +394,14 @@ pub fn gap_colour(sample: impl Fn([f32; 2]) -> [f32; 3], m: &Warped, lips: [f32;
         }
     }
     let n = (2 * GAP_SEARCH_PX + 1) as f32;
-    let own: [f32; 3] = std::array::from_fn(|k| (sum[k] / n).min(GAP_LIGHTEST * lips[k]));
+    let mean = sum.map(|v| v / n);
+    // How teeth-like the split is: 0 at the lightest cavity, 1 from the lips' own luminance up.
+    let ratio = super::luminance(mean) / super::luminance(lips).max(1e-3);
+    let teeth = ((ratio - GAP_LIGHTEST) / (1.0 - GAP_LIGHTEST)).clamp(0.0, 1.0);
+    let own: [f32; 3] = std::array::from_fn(|k| {
+        let capped = mean[k].min(GAP_LIGHTEST * lips[k]);
+        capped + teeth * (GAP_BETWEEN_TEETH * lips[k] - capped)
+    });
     let deep = ((m.gap - GAP_DEEP_PX[0]) / (GAP_DEEP_PX[1] - GAP_DEEP_PX[0])).clamp(0.0, 1.0);
     let shading = (cavity(m.down, [1.0; 3])[0] / cavity(0.5, [1.0; 3])[0]).min(1.0);
     own.map(|c| c * (1.0 - deep * (1.0 - shading)))
@@ -455,12 +469,13 @@ mod tests {
         let dark = gap_colour(donor, &gap([4.0, 10.0], true), lips);
         assert_eq!(dark, [55.0, 12.0, 13.0]);
         assert!(dark[0] > 3.0 * cavity(0.05, lips)[0]);
-        // A split on the teeth does not smear them into the gap: no lighter than 60 % of the lips.
+        // A split on the teeth does not smear them into the gap: a dark line between the rows,
+        // 30 % of the lips (capped at 60 % of them it was a flat grey band).
         let toothy = gap_colour(donor, &gap([4.0, 20.0], true), lips);
         assert!(
             toothy
                 .iter()
-                .zip([66.0, 30.0, 27.0])
+                .zip([33.0, 15.0, 13.5])
                 .all(|(a, b)| (a - b).abs() < 1e-4),
             "{toothy:?}"
         );

@@ -85,7 +85,7 @@ pub struct Rig {
 pub const ICT_RIG: &[u8] = include_bytes!("../../assets/face/ict_rig.bin");
 
 /// Recorded sha256 of [`ICT_RIG`].
-pub const ICT_RIG_SHA256: &str = "6c375cb9e3f86798ecff1b583e432d8cf935a757ad590e8be2701feaaabc34d0";
+pub const ICT_RIG_SHA256: &str = "c71326ccc1ff0f4c317cab36ea2906d07700b0755f9690df65817747e5aa6f1f";
 
 /// Rounds of local relaxation [`Rig::shape`] tries on a folded patch before it scales the
 /// whole combination.
