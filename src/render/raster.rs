@@ -125,20 +125,21 @@ impl Prepared {
         [w0, w1, 1.0 - w0 - w1]
     }
 
-    /// The barycentric coordinates of a point inside the triangle (as [`Self::barycentric`]),
-    /// none outside; stops at the first negative one.
-    fn covering(&self, x: f32, y: f32) -> Option<[f32; 3]> {
+    /// At each of pixel (x, y)'s [`SAMPLES`]: 1 / depth, and whether the triangle covers it —
+    /// inside where all three barycentric coordinates are ≥ 0, four samples side by side (the
+    /// compiler vectorises the lanes).
+    fn sample_depths(&self, x: i32, y: i32) -> ([f32; 4], [bool; 4]) {
         let [a, b, c] = self.p;
-        let w0 = ((b[0] - x) * (c[1] - y) - (c[0] - x) * (b[1] - y)) * self.inv_area;
-        if w0 < 0.0 {
-            return None;
+        let (mut inv, mut inside) = ([0.0f32; 4], [false; 4]);
+        for (s, off) in SAMPLES.iter().enumerate() {
+            let (x, y) = (x as f32 + off[0], y as f32 + off[1]);
+            let w0 = ((b[0] - x) * (c[1] - y) - (c[0] - x) * (b[1] - y)) * self.inv_area;
+            let w1 = ((c[0] - x) * (a[1] - y) - (a[0] - x) * (c[1] - y)) * self.inv_area;
+            let w2 = 1.0 - w0 - w1;
+            inside[s] = w0 >= 0.0 && w1 >= 0.0 && w2 >= 0.0;
+            inv[s] = w0 * self.inv_depth[0] + w1 * self.inv_depth[1] + w2 * self.inv_depth[2];
         }
-        let w1 = ((c[0] - x) * (a[1] - y) - (a[0] - x) * (c[1] - y)) * self.inv_area;
-        if w1 < 0.0 {
-            return None;
-        }
-        let w2 = 1.0 - w0 - w1;
-        (w2 >= 0.0).then_some([w0, w1, w2])
+        (inv, inside)
     }
 
     /// Perspective-correct weights from screen-space ones, and 1 / depth.
@@ -329,18 +330,16 @@ fn render_band(
         }
         touched = true;
         for y in y0.max(y_start)..=y1.min(y_end) {
+            let row = (y - y_start) as usize * w;
             for x in x0..=x1 {
-                let pixel = (y - y_start) as usize * w + (x - x_origin) as usize;
-                for (s, off) in SAMPLES.iter().enumerate() {
-                    let Some(b) = tri.covering(x as f32 + off[0], y as f32 + off[1]) else {
-                        continue;
-                    };
-                    let inv =
-                        b[0] * tri.inv_depth[0] + b[1] * tri.inv_depth[1] + b[2] * tri.inv_depth[2];
-                    let k = pixel * SAMPLES.len() + s;
-                    if inv > nearest[k] {
-                        nearest[k] = inv;
-                        owner[k] = slot as u32;
+                let k0 = (row + (x - x_origin) as usize) * SAMPLES.len();
+                let (inv, inside) = tri.sample_depths(x, y);
+                let near = &mut nearest[k0..k0 + SAMPLES.len()];
+                let own = &mut owner[k0..k0 + SAMPLES.len()];
+                for s in 0..SAMPLES.len() {
+                    if inside[s] && inv[s] > near[s] {
+                        near[s] = inv[s];
+                        own[s] = slot as u32;
                     }
                 }
             }
