@@ -1,4 +1,4 @@
-//! The end-to-end export benchmark: a face clip at 640×480, 1280×720 and 1920×1080 tracked,
+//! The end-to-end export benchmark: a face clip at each of the bench's sizes (`--sizes`) tracked,
 //! given one neutral → happy segment over the whole clip and exported, beside a plain ffmpeg
 //! transcode of the same file in the same run; with the per-frame cost of each stage (the
 //! paper's Table 1).
@@ -44,15 +44,12 @@ pub struct ExportBenchRow {
     pub calibrate_ms: f64,
 }
 
-/// Sizes the export is measured at.
-pub const SIZES: [(u32, u32); 3] = [(640, 480), (1280, 720), (1920, 1080)];
-
-/// Runs the export benchmark.
+/// Runs the export benchmark at each of `options.sizes`.
 pub fn run_export(options: &BenchOptions) -> anyhow::Result<Vec<ExportBenchRow>> {
     let dir = tempfile::tempdir().context("creating a scratch folder")?;
     let never = AtomicBool::new(false);
     let mut rows = Vec::new();
-    for (w, h) in SIZES {
+    for &(w, h) in &options.sizes {
         let clip = dir.path().join(format!("export_{w}x{h}.mp4"));
         let status = Command::new("ffmpeg")
             .args(["-y", "-v", "error", "-i"])

@@ -18,7 +18,8 @@ use crate::media::{Edit, FrameProcessor, PassThrough, probe, transcode};
 /// What to measure (also the `moodshift bench` arguments).
 #[derive(Clone, Debug, clap::Args)]
 pub struct BenchOptions {
-    /// Frame sizes of the generated test clips.
+    /// Frame sizes of the generated test clips and of the export's canvases (add 1920x1080
+    /// for a 1080p row).
     #[arg(long, value_delimiter = ',', default_value = "640x480,1280x720", value_parser = parse_size)]
     pub sizes: Vec<(u32, u32)>,
     /// Length of each generated clip in seconds (30 fps).
