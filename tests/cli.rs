@@ -789,3 +789,30 @@ fn transform_preview_and_export_from_the_command_line() {
     assert!(stderr(&o).contains("no face was found"), "{}", stderr(&o));
     assert!(!none.exists());
 }
+
+#[test]
+fn the_export_bench_measures_the_sizes_asked_for() {
+    let o = moodshift(&[
+        "bench", "--only", "export", "--sizes", "320x240", "--repeat", "1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let rows: Vec<Vec<&str>> = text
+        .lines()
+        .map(|l| l.split_whitespace().collect::<Vec<_>>())
+        .filter(|w| {
+            w.first()
+                .is_some_and(|c| c.contains('x') && c.ends_with(char::is_numeric))
+        })
+        .collect();
+    assert_eq!(rows.len(), 1, "one row, the size asked for: {text}");
+    let row = &rows[0];
+    assert_eq!(row[0], "320x240", "{text}");
+    // Frames, then track, transform and composite ms per frame, export fps and ffmpeg's, each
+    // measured (positive) on the demo clip's 120 frames.
+    assert_eq!(row[1], "120", "{text}");
+    for (k, name) in [(5, "export fps"), (6, "ffmpeg fps")] {
+        let v: f64 = row[k].parse().unwrap_or_else(|_| panic!("{name}: {text}"));
+        assert!(v > 0.0, "{name} {v}: {text}");
+    }
+}
