@@ -128,9 +128,9 @@ impl Prepared {
     /// At each of pixel (x, y)'s [`SAMPLES`]: 1 / depth, and whether the triangle covers it —
     /// inside where all three barycentric coordinates are ≥ 0, four samples side by side (the
     /// compiler vectorises the lanes).
-    fn sample_depths(&self, x: i32, y: i32) -> ([f32; 4], [bool; 4]) {
+    fn sample_depths(&self, x: i32, y: i32) -> ([f32; SAMPLES.len()], [bool; SAMPLES.len()]) {
         let [a, b, c] = self.p;
-        let (mut inv, mut inside) = ([0.0f32; 4], [false; 4]);
+        let (mut inv, mut inside) = ([0.0f32; SAMPLES.len()], [false; SAMPLES.len()]);
         for (s, off) in SAMPLES.iter().enumerate() {
             let (x, y) = (x as f32 + off[0], y as f32 + off[1]);
             let w0 = ((b[0] - x) * (c[1] - y) - (c[0] - x) * (b[1] - y)) * self.inv_area;
