@@ -312,6 +312,7 @@ impl FaceCompositor {
                     donor: incisors,
                     target: incisors,
                 }),
+                Some(1.0),
             );
             let (lo, hi) = bounds(&mouth_dst);
             // How much of the target's opening the source's opens, per column (0 where its

@@ -313,7 +313,7 @@ impl MouthBank {
                     donor: d.incisors,
                     target: incisors,
                 };
-                OpeningWarp::new(target, &d.contour, INNER_CORNER, Some(edges))
+                OpeningWarp::new(target, &d.contour, INNER_CORNER, Some(edges), None)
             })
             .collect()
     }

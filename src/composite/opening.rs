@@ -1,14 +1,17 @@
 //! The warp of a mouth opening into another (the interior of one inner-lip contour shown in
 //! another), column by column across the mouth rather than stretched from its centre: along
-//! the mouth the columns scale with the corners' distance; down a column the teeth keep their
-//! size — the upper part of the donor's column (its upper teeth, down to the upper incisors'
-//! edge) stays against the upper lip, the rest (the lower teeth) against the lower lip — and
-//! where the target opens wider the gap between them is the cavity, as when a jaw drops. A
-//! target opening less than the donor squeezes the donor's column to fit. Where the target's
-//! upper lip rises higher above its upper incisors' edge than the donor's does (a smile's
-//! raised lip), the upper teeth are rigid with the head: the donor's upper row ends at the
-//! target's incisor edge and the band it uncovers above it is marked as bare teeth, for the
-//! caller to fill with the synthesised teeth.
+//! the mouth the columns scale with the corners' distance where the target's mouth is wider,
+//! and where it is narrower on the same head (the frame's own interior) the teeth keep their
+//! size, centred, and the drawn-in lips cover the outer ones (a smile that relaxes hides its
+//! side teeth rather than squeezing all of them into the narrower mouth); down a column the
+//! teeth keep their size — the upper part of the donor's column (its upper teeth, down to the
+//! upper incisors' edge) stays against the upper lip, the rest (the lower teeth) against the
+//! lower lip — and where the target opens wider the gap between them is the cavity, as when a
+//! jaw drops. A target opening less than the donor squeezes the donor's column to fit. Where
+//! the target's upper lip rises higher above its upper incisors' edge than the donor's does (a
+//! smile's raised lip), the upper teeth are rigid with the head: the donor's upper row ends at
+//! the target's incisor edge and the band it uncovers above it is marked as bare teeth, for
+//! the caller to fill with the synthesised teeth.
 
 use super::column_span;
 
@@ -100,6 +103,9 @@ pub struct OpeningWarp {
     donor: MouthFrame,
     /// Donor pixels per target pixel along the mouth.
     scale: f32,
+    /// Where the target's first corner lies along the donor's mouth (donor pixels): the
+    /// columns are centred on each other.
+    offset: f32,
     /// Where the donor's upper teeth end, as a distance down its frame (the upper incisors'
     /// edge); none: the middle of each column.
     split: Option<f32>,
@@ -134,17 +140,22 @@ impl OpeningWarp {
     /// `incisors`: the upper incisors' edge in the donor's image and in the target's, where
     /// the upper row ends (the teeth above it stay against the upper lip, those below against
     /// the lower lip, and a target lip raised above its edge uncovers bare teeth); none: each
-    /// column splits at its middle.
+    /// column splits at its middle. `head`: donor pixels per target pixel of the head itself
+    /// where it is known (1 for the frame's own interior): a narrower target then covers the
+    /// donor's outer columns instead of squeezing them in.
     pub fn new(
         target: &[[f32; 2]],
         donor: &[[f32; 2]],
         corner: usize,
         incisors: Option<Incisors>,
+        head: Option<f32>,
     ) -> Option<Self> {
         let target = MouthFrame::new(target, corner)?;
         let donor = MouthFrame::new(donor, corner)?;
+        let scale = (donor.width / target.width).min(head.unwrap_or(f32::MAX));
         Some(OpeningWarp {
-            scale: donor.width / target.width,
+            scale,
+            offset: 0.5 * (donor.width - scale * target.width),
             split: incisors.map(|i| donor.to_local(i.donor)[1]),
             target_split: incisors.map(|i| target.to_local(i.target)[1]),
             target,
@@ -158,7 +169,7 @@ impl OpeningWarp {
     pub fn column_ratio(&self, q: [f32; 2]) -> Option<f32> {
         let [a, _] = self.target.to_local(q);
         let (d0, d1) = column_span(&self.target.local, a)?;
-        let a_s = (a * self.scale).clamp(0.5, (self.donor.width - 0.5).max(0.5));
+        let a_s = (a * self.scale + self.offset).clamp(0.5, (self.donor.width - 0.5).max(0.5));
         Some(column_span(&self.donor.local, a_s).map_or(0.0, |(s0, s1)| {
             (s1 - s0) / (self.scale * (d1 - d0)).max(1e-3)
         }))
@@ -170,7 +181,7 @@ impl OpeningWarp {
         let (d0, d1) = column_span(&self.target.local, a)?;
         let h_d = (d1 - d0).max(1e-3);
         let down = ((b - d0) / h_d).clamp(0.0, 1.0);
-        let a_s = (a * self.scale).clamp(0.5, (self.donor.width - 0.5).max(0.5));
+        let a_s = (a * self.scale + self.offset).clamp(0.5, (self.donor.width - 0.5).max(0.5));
         let Some((s0, s1)) = column_span(&self.donor.local, a_s) else {
             return Some(Warped {
                 at: self.donor.to_image([a_s, 0.0]),
@@ -278,7 +289,7 @@ mod tests {
         // top of the donor's row extended), then the donor's 2 px of row ending at the edge,
         // then cavity down to the lower row.
         let (target, donor) = (mouth(20.0), mouth(8.0));
-        let warp = OpeningWarp::new(&target, &donor, 4, Some(same([100.0, 48.0]))).unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, Some(same([100.0, 48.0])), None).unwrap();
         let bare = warp.map([100.0, 42.0]).unwrap();
         assert!(bare.teeth == 0.0 && bare.cavity == 0.0, "{bare:?}");
         assert!((bare.at[1] - 47.0).abs() < 0.01, "{bare:?}");
@@ -291,12 +302,12 @@ mod tests {
         assert!(gap.cavity > 0.99 && gap.teeth == 0.0, "{gap:?}");
         // A donor whose lip covers all of its upper teeth (edge above its lip): the band
         // the target's raised lip uncovers is the synthesised teeth.
-        let warp = OpeningWarp::new(&target, &donor, 4, Some(same([100.0, 45.0]))).unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, Some(same([100.0, 45.0])), None).unwrap();
         let bare = warp.map([100.0, 42.0]).unwrap();
         assert_eq!((bare.teeth, bare.cavity), (1.0, 0.0), "{bare:?}");
         assert!(warp.map([100.0, 46.0]).unwrap().teeth < 0.01);
         // A target edge at the donor's row's end (no lip raised over it): no bare teeth.
-        let warp = OpeningWarp::new(&target, &donor, 4, Some(edges(48.0, 42.0))).unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, Some(edges(48.0, 42.0)), None).unwrap();
         assert!((0..20).all(|k| {
             let m = warp.map([100.0, 40.5 + k as f32]).unwrap();
             m.teeth == 0.0 && (k > 1 || (m.at[1] - (46.0 + (k as f32 + 0.5))).abs() < 0.01)
@@ -306,7 +317,7 @@ mod tests {
     #[test]
     fn a_wider_opening_keeps_the_rows_and_opens_a_cavity_between_them() {
         let (target, donor) = (mouth(20.0), mouth(8.0));
-        let warp = OpeningWarp::new(&target, &donor, 4, None).unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, None, None).unwrap();
         // Just below the upper lip: the donor's pixel just below its upper lip, no cavity.
         let top = warp.map([100.0, 41.0]).unwrap();
         assert!((top.at[1] - 47.0).abs() < 0.01, "{top:?}");
@@ -322,7 +333,7 @@ mod tests {
 
     #[test]
     fn the_column_ratio_compares_the_openings_column_by_column() {
-        let warp = OpeningWarp::new(&mouth(20.0), &mouth(8.0), 4, None).unwrap();
+        let warp = OpeningWarp::new(&mouth(20.0), &mouth(8.0), 4, None, None).unwrap();
         let r = warp.column_ratio([100.0, 50.0]).unwrap();
         assert!((r - 0.4).abs() < 0.01, "{r}");
         assert!(warp.column_ratio([140.0, 50.0]).is_none());
@@ -331,12 +342,38 @@ mod tests {
     #[test]
     fn a_narrower_opening_squeezes_the_donor_column() {
         let (target, donor) = (mouth(8.0), mouth(20.0));
-        let warp = OpeningWarp::new(&target, &donor, 4, None).unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, None, None).unwrap();
         for (y, expect) in [(46.0, 40.0), (50.0, 50.0), (54.0, 60.0)] {
             let w = warp.map([100.0, y]).unwrap();
             assert!((w.at[1] - expect).abs() < 0.01, "{y}: {w:?}");
             assert_eq!(w.cavity, 0.0);
         }
+    }
+
+    #[test]
+    fn a_narrower_mouth_on_the_same_head_covers_its_outer_teeth_and_keeps_their_size() {
+        // The donor's mouth is 40 px wide, the target's 30 px (its corners drawn in, as when a
+        // smile relaxes), on the same head: the teeth keep their size along the mouth, centred
+        // on each other, so the donor's outer 5 px on each side are under the target's lips.
+        let donor = mouth(10.0);
+        let target: Vec<[f32; 2]> = donor
+            .iter()
+            .map(|&[x, y]| [100.0 + 0.75 * (x - 100.0), y])
+            .collect();
+        let rigid = OpeningWarp::new(&target, &donor, 4, None, Some(1.0)).unwrap();
+        for x in [86.0, 100.0, 113.0] {
+            let w = rigid.map([x, 50.0]).unwrap();
+            assert!((w.at[0] - x).abs() < 0.01, "{x}: {w:?}");
+        }
+        // Without the head's scale (another frame's interior) the donor's columns are spread
+        // over the target's, corner to corner.
+        let spread = OpeningWarp::new(&target, &donor, 4, None, None).unwrap();
+        let w = spread.map([86.0, 50.0]).unwrap();
+        assert!((w.at[0] - (80.0 + 1.0 / 0.75)).abs() < 0.01, "{w:?}");
+        // A wider target on the same head still spreads the donor's columns over it.
+        let wide = OpeningWarp::new(&donor, &target, 4, None, Some(1.0)).unwrap();
+        let w = wide.map([81.0, 50.0]).unwrap();
+        assert!((w.at[0] - 85.75).abs() < 0.01, "{w:?}");
     }
 
     #[test]
@@ -350,7 +387,7 @@ mod tests {
             [o[0] + c * d[0] - s * d[1], o[1] + s * d[0] + c * d[1]]
         };
         let donor: Vec<[f32; 2]> = target.iter().map(|&q| turn(q)).collect();
-        let warp = OpeningWarp::new(&target, &donor, 4, None).unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, None, None).unwrap();
         for q in [[100.0, 47.0], [90.0, 52.0], [110.0, 50.0]] {
             let w = warp.map(q).unwrap();
             let want = turn(q);
@@ -368,14 +405,14 @@ mod tests {
         // incisors as the donor's), they all stay against the upper lip at their size, and the
         // lower lip borders the cavity, not a repeat of the teeth's lower half.
         let (target, donor) = (mouth(20.0), mouth(8.0));
-        let warp = OpeningWarp::new(&target, &donor, 4, Some(edges(55.0, 48.0))).unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, Some(edges(55.0, 48.0)), None).unwrap();
         let upper = warp.map([100.0, 47.0]).unwrap();
         assert!((upper.at[1] - 53.0).abs() < 0.01, "{upper:?}");
         assert_eq!(upper.cavity, 0.0);
         let above_lower_lip = warp.map([100.0, 58.0]).unwrap();
         assert!(above_lower_lip.cavity > 0.99, "{above_lower_lip:?}");
         // An edge 2 px below the donor's upper lip: 2 px of upper row, 6 px of lower.
-        let warp = OpeningWarp::new(&target, &donor, 4, Some(edges(48.0, 42.0))).unwrap();
+        let warp = OpeningWarp::new(&target, &donor, 4, Some(edges(48.0, 42.0)), None).unwrap();
         let lower = warp.map([100.0, 55.0]).unwrap();
         assert!((lower.at[1] - 49.0).abs() < 0.01, "{lower:?}");
         assert_eq!(lower.cavity, 0.0);
