@@ -664,7 +664,9 @@ fn lid_apertures_follow_the_target_in_photos() {
     // that the uncovered eyeball is the tracked iris's disk and the white above it (FACS AU 5's
     // sign), the white averaged over neighbouring columns; the iris smeared upward read 47–68 %,
     // the tracker taking the dark smear for an open eye. Below the 70 %, which stays
-    // open (docs/COMPOSITE.md); this guards what it does.
+    // open: the tracker's own prior caps it — the real eye stretched geometrically to such
+    // openings reads 30–46 % (docs/COMPOSITE.md, "What the re-tracking can see"); this guards
+    // what it does.
     for (shape, w, seen, wanted) in changes {
         assert!(wanted.abs() > 0.5, "{shape} {w}: the mesh barely moves");
         let floor = if shape == "eyeSquint" { 0.7 } else { 0.3 };

@@ -22,7 +22,7 @@ use crate::face::rig::{Rig, index};
 use crate::face::topology::{LEFT_EYE_LOWER, LEFT_EYE_UPPER, RIGHT_EYE_LOWER, RIGHT_EYE_UPPER};
 use crate::fit::{Camera, Pose};
 use crate::media::color::Rect;
-use crate::render::{Lighting, ScreenMesh, pose_mesh, rasterize, rasterize_with_normals};
+use crate::render::{Lighting, Passes, ScreenMesh, pose_mesh, rasterize, rasterize_with_normals};
 use interior::{MouthInterior, cavity};
 use mouth::{
     INNER_CORNER, MouthBank, MouthDonor, MouthShape, gap_colour, inner_lip_loop, inside,
@@ -266,6 +266,12 @@ impl FaceCompositor {
         let mut front = back.clone();
         let mut mask = Plane::new(rw, rh, 1);
         // The face layer.
+        let ratios = match (&self.appearance, &old_normals, self.relight) {
+            (FaceAppearance::Warp, Some(old), Relight::Luminance) => {
+                Some(relight_ratios(&passes, old, &self.lighting))
+            }
+            _ => None,
+        };
         for i in 0..passes.coverage.len() {
             let a = passes.coverage[i];
             if a <= 0.0 {
@@ -276,15 +282,17 @@ impl FaceCompositor {
             let colour = match (&self.appearance, &old_normals) {
                 (FaceAppearance::Warp, Some(old)) => {
                     let c = bilinear(frame, passes.uv[i][0], passes.uv[i][1]);
-                    let (now, before) = (
-                        self.lighting.shading(passes.normal[i]),
-                        self.lighting.shading(old[i]),
-                    );
-                    match self.relight {
-                        Relight::Luminance => relit(c, now, before),
-                        Relight::PerChannel => std::array::from_fn(|k| {
-                            c[k] * (now[k] / before[k].max(1e-3)).clamp(0.5, 2.0)
-                        }),
+                    match (self.relight, &ratios) {
+                        (Relight::Luminance, Some(r)) => c.map(|v| v * r[i]),
+                        _ => {
+                            let (now, before) = (
+                                self.lighting.shading(passes.normal[i]),
+                                self.lighting.shading(old[i]),
+                            );
+                            std::array::from_fn(|k| {
+                                c[k] * (now[k] / before[k].max(1e-3)).clamp(0.5, 2.0)
+                            })
+                        }
                     }
                 }
                 (FaceAppearance::Albedo(texture), _) => {
@@ -496,14 +504,91 @@ fn luminance(c: [f32; 3]) -> f32 {
     0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2]
 }
 
-/// A source colour `c` moved to a new normal, relit by the ratio of the SH shading's luminance
-/// at the new normal (`now`) and the old (`before`), within [0.5, 2]: the light's change
-/// brightens or darkens the skin and keeps its hue. Per-channel ratios of the clip's SH bands
-/// turned stretched skin grey — on d20 → surprised the upper lids under the raised brows went
-/// silvery (G/R 0.79, B/R 0.72 of the relit skin, against 0.71 / 0.64 relit by luminance).
-fn relit(c: [f32; 3], now: [f32; 3], before: [f32; 3]) -> [f32; 3] {
-    let ratio = (luminance(now) / luminance(before).max(1e-3)).clamp(0.5, 2.0);
-    c.map(|v| v * ratio)
+/// The ratio of the SH shading's luminance at each face pixel's new normal and at its old
+/// (`old`: the source normals of `passes`' pixels), within [0.5, 2], by which its source colour
+/// is relit: the light's change brightens or darkens the skin and keeps its hue (per-channel
+/// ratios of the clip's SH bands turned stretched skin grey — on d20 → surprised the upper lids
+/// under the raised brows went silvery, G/R 0.79, B/R 0.72 of the relit skin, against 0.71 /
+/// 0.64 relit by luminance). Each ratio is held within [`RELIGHT_SPREAD`] of the mean of the
+/// ratios within [`RELIGHT_REACH`] pixels around it (weighted by coverage): the light changes
+/// slowly over skin, where a crease of the mesh turns its normals from one row of pixels to the
+/// next (d20 → angry: under the lowered brow, the row of lid skin above the lashes was relit at
+/// twice its brightness, a white streak). The mean itself is not used: averaged 5 × 5, the
+/// shading's change softened around the mouth and W009's happy → neutral read P(happy) 0.34
+/// instead of 0.26.
+fn relight_ratios(passes: &Passes, old: &[[f32; 3]], lighting: &Lighting) -> Vec<f32> {
+    let (w, h) = (passes.width as usize, passes.height as usize);
+    let (mut weighted, mut weight) = (vec![0.0f32; w * h], vec![0.0f32; w * h]);
+    for i in 0..w * h {
+        let a = passes.coverage[i];
+        if a <= 0.0 {
+            continue;
+        }
+        let now = luminance(lighting.shading(passes.normal[i]));
+        let before = luminance(lighting.shading(old[i])).max(1e-3);
+        weighted[i] = a * (now / before).clamp(0.5, 2.0);
+        weight[i] = a;
+    }
+    let (mean, n) = (
+        box_sum(&weighted, w, h, RELIGHT_REACH),
+        box_sum(&weight, w, h, RELIGHT_REACH),
+    );
+    (0..w * h)
+        .map(|i| {
+            if weight[i] <= 0.0 {
+                return 1.0;
+            }
+            let (r, m) = (weighted[i] / weight[i], mean[i] / n[i]);
+            r.clamp(m / (1.0 + RELIGHT_SPREAD), m * (1.0 + RELIGHT_SPREAD))
+        })
+        .collect()
+}
+
+/// How far (fraction) a pixel's relighting ratio may stand above or below the mean of the
+/// ratios around it.
+const RELIGHT_SPREAD: f32 = 0.15;
+
+/// Pixels on each side of the window whose mean ratio bounds a pixel's.
+const RELIGHT_REACH: usize = 2;
+
+/// The sum of `v` (a `w` × `h` plane) over the square of `reach` pixels on each side of each
+/// pixel, clipped to the plane.
+fn box_sum(v: &[f32], w: usize, h: usize, reach: usize) -> Vec<f32> {
+    let mut rows = vec![0.0f32; w * h];
+    for y in 0..h {
+        let row = &v[y * w..(y + 1) * w];
+        let mut sum: f32 = row[..reach.min(w)].iter().sum();
+        for x in 0..w {
+            if x + reach < w {
+                sum += row[x + reach];
+            }
+            if x > reach {
+                sum -= row[x - reach - 1];
+            }
+            rows[y * w + x] = sum;
+        }
+    }
+    let mut out = vec![0.0f32; w * h];
+    let mut sum: Vec<f32> = vec![0.0; w];
+    for y in 0..reach.min(h) {
+        for x in 0..w {
+            sum[x] += rows[y * w + x];
+        }
+    }
+    for y in 0..h {
+        if y + reach < h {
+            for x in 0..w {
+                sum[x] += rows[(y + reach) * w + x];
+            }
+        }
+        if y > reach {
+            for x in 0..w {
+                sum[x] -= rows[(y - reach - 1) * w + x];
+            }
+        }
+        out[y * w..(y + 1) * w].copy_from_slice(&sum);
+    }
+    out
 }
 
 /// The lid margin's band (lashes and the wet line) as a fraction of the source opening's height
@@ -1053,15 +1138,59 @@ mod tests {
     }
 
     #[test]
-    fn relighting_changes_the_skins_brightness_and_keeps_its_hue() {
-        // SH bands whose blue rises most at the new normal: the skin brightens, its hue stays.
-        let skin = [150.0, 100.0, 80.0];
-        let out = relit(skin, [0.9, 0.8, 0.9], [0.7, 0.6, 0.5]);
-        assert!(out[0] > skin[0]);
-        assert!((out[1] / out[0] - skin[1] / skin[0]).abs() < 1e-6);
-        assert!((out[2] / out[0] - skin[2] / skin[0]).abs() < 1e-6);
+    fn relighting_follows_the_lights_change_and_smooths_a_creases_row() {
+        // A light from above (+y): a normal turned up is lit 1.5 times as much.
+        let mut coefficients = [[0.0f32; 9]; 3];
+        for c in &mut coefficients {
+            c[0] = 1.0 / 0.282_095;
+            c[1] = 1.0 / 0.488_603;
+        }
+        let light = Lighting { coefficients };
+        let (level, up) = ([0.0, 0.0, 1.0], [0.0, 0.5f32.sqrt(), 0.5f32.sqrt()]);
+        let raw = luminance(light.shading(up)) / luminance(light.shading(level));
+        assert!(raw > 1.5, "{raw}");
+        let passes = |normal: &dyn Fn(usize) -> [f32; 3]| Passes {
+            frame_size: (12, 12),
+            x0: 0,
+            y0: 0,
+            width: 12,
+            height: 12,
+            coverage: vec![1.0; 144],
+            depth: vec![1.0; 144],
+            normal: (0..144).map(normal).collect(),
+            uv: vec![[0.0; 2]; 144],
+        };
+        let old = vec![level; 144];
+        // The whole surface turned up: every pixel brightens by the light's ratio, to the edge.
+        let all = relight_ratios(&passes(&|_| up), &old, &light);
+        assert!(all.iter().all(|&r| (r - raw).abs() < 1e-4), "{all:?}");
+        // One row turned up (a crease): held within 15 % of the mean around it (a fifth of it
+        // the row's own), it brightens a little instead of a streak.
+        let row = relight_ratios(
+            &passes(&|i| if i / 12 == 6 { up } else { level }),
+            &old,
+            &light,
+        );
+        let expected = (20.0 + 5.0 * raw) / 25.0 * (1.0 + RELIGHT_SPREAD);
+        assert!(expected < 0.8 * raw);
+        assert!(
+            (row[6 * 12 + 6] - expected).abs() < 1e-4,
+            "{}",
+            row[6 * 12 + 6]
+        );
+        assert!((row[12 + 6] - 1.0).abs() < 1e-6);
         // The ratio stays within [0.5, 2].
-        assert_eq!(relit(skin, [1.0; 3], [0.1; 3]), [300.0, 200.0, 160.0]);
-        assert_eq!(relit(skin, [0.1; 3], [1.0; 3]), [75.0, 50.0, 40.0]);
+        let mut steep_light = coefficients;
+        for c in &mut steep_light {
+            c[1] = 20.0;
+        }
+        let steep = relight_ratios(
+            &passes(&|_| up),
+            &old,
+            &Lighting {
+                coefficients: steep_light,
+            },
+        );
+        assert!(steep.iter().all(|&r| (r - 2.0).abs() < 1e-4));
     }
 }
