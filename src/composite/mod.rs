@@ -282,9 +282,12 @@ impl FaceCompositor {
             let colour = match (&self.appearance, &old_normals) {
                 (FaceAppearance::Warp, Some(old)) => {
                     let c = bilinear(frame, passes.uv[i][0], passes.uv[i][1]);
-                    match (self.relight, &ratios) {
-                        (Relight::Luminance, Some(r)) => c.map(|v| v * r[i]),
-                        _ => {
+                    match self.relight {
+                        Relight::Luminance => {
+                            let r = ratios.as_ref().map_or(1.0, |r| r[i]);
+                            c.map(|v| v * r)
+                        }
+                        Relight::PerChannel => {
                             let (now, before) = (
                                 self.lighting.shading(passes.normal[i]),
                                 self.lighting.shading(old[i]),
