@@ -28,7 +28,7 @@ use mouth::{
     INNER_CORNER, MouthBank, MouthDonor, MouthShape, gap_colour, inner_lip_loop, inside,
     lip_colour, mix, outer_lip_loop, polygon_area,
 };
-use opening::{Incisors, OpeningWarp};
+use opening::{Incisors, OpeningWarp, SameHead};
 use pyramid::{Plane, blend};
 
 /// Where the re-rendered face's colours come from.
@@ -88,6 +88,27 @@ const THIN_OPENING: [f32; 2] = [1.0, 3.0];
 /// The bank's donor is used alone while it opens at least the second fraction of the target's
 /// opening, not at all below the first (the synthesised interior fills the rest).
 const DONOR_OPENING: [f32; 2] = [0.4, 0.6];
+
+/// Rise of the mean mouthSmile weight (target over source) from which a widened mouth starts to
+/// show side teeth at their size, and from which it shows them fully.
+const SIDE_TEETH_SMILE: [f32; 2] = [0.1, 0.3];
+
+/// How much of a mouth widened from `source` to `target` weights keeps the frame's own teeth
+/// at their size, its outer columns left to the mouth bank or the synthesised teeth (0 … 1):
+/// as far as the widening is a smile's — its corners pulled back and up uncover the side teeth
+/// (the buccal corridor) — where a stretched mouth (fear's AU 20) keeps its lips over them.
+fn side_teeth(source: &[f32], target: &[f32]) -> f32 {
+    let smile = |w: &[f32]| {
+        ["mouthSmileLeft", "mouthSmileRight"]
+            .iter()
+            .map(|n| index(n).and_then(|k| w.get(k)).copied().unwrap_or(0.0))
+            .sum::<f32>()
+            / 2.0
+    };
+    ((smile(target) - smile(source) - SIDE_TEETH_SMILE[0])
+        / (SIDE_TEETH_SMILE[1] - SIDE_TEETH_SMILE[0]))
+        .clamp(0.0, 1.0)
+}
 
 /// Mean of `depth` over the vertices `ids`.
 fn lips_depth(depth: &[f32], ids: &[usize]) -> f32 {
@@ -323,7 +344,10 @@ impl FaceCompositor {
                     donor: incisors,
                     target: incisors,
                 }),
-                Some(1.0),
+                Some(SameHead {
+                    scale: 1.0,
+                    widened: side_teeth(source, target),
+                }),
             );
             let (lo, hi) = bounds(&mouth_dst);
             // How much of the target's opening the source's opens, per column (0 where its

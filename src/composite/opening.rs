@@ -1,6 +1,8 @@
 //! The warp of a mouth opening into another (the interior of one inner-lip contour shown in
 //! another), column by column across the mouth rather than stretched from its centre: along
-//! the mouth the columns scale with the corners' distance where the target's mouth is wider,
+//! the mouth the columns scale with the corners' distance where the target's mouth is wider
+//! (on the same head, as far as the widening is not a smile's: a smile's corners pulled back
+//! uncover side teeth, so its columns beyond the donor's corners are left for another interior),
 //! and where it is narrower on the same head (the frame's own interior) the teeth keep their
 //! size, centred, and the drawn-in lips cover the outer ones (a smile that relaxes hides its
 //! side teeth rather than squeezing all of them into the narrower mouth); down a column the
@@ -86,6 +88,18 @@ pub struct Warped {
     pub down: f32,
 }
 
+/// What a warp knows of the donor's head where the donor is the frame's own interior.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SameHead {
+    /// Donor pixels per target pixel of the head itself (1 for the frame's own interior).
+    pub scale: f32,
+    /// How much of a wider target's mouth keeps the donor's teeth at that size too (0 … 1),
+    /// its columns beyond the donor's corners left for another interior to fill: a smile's
+    /// corners, pulled back, uncover side teeth the donor's lips covered, where a stretched
+    /// mouth's lips stay over them (0: the donor's columns spread corner to corner).
+    pub widened: f32,
+}
+
 /// The upper incisors' edge (image pixels) in a donor's frame and in the target's.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Incisors {
@@ -140,19 +154,24 @@ impl OpeningWarp {
     /// `incisors`: the upper incisors' edge in the donor's image and in the target's, where
     /// the upper row ends (the teeth above it stay against the upper lip, those below against
     /// the lower lip, and a target lip raised above its edge uncovers bare teeth); none: each
-    /// column splits at its middle. `head`: donor pixels per target pixel of the head itself
-    /// where it is known (1 for the frame's own interior): a narrower target then covers the
-    /// donor's outer columns instead of squeezing them in.
+    /// column splits at its middle. `head`: the donor's head where it is known (the frame's own
+    /// interior): a narrower target then covers the donor's outer columns instead of squeezing
+    /// them in, and a wider one keeps `widened` of their size.
     pub fn new(
         target: &[[f32; 2]],
         donor: &[[f32; 2]],
         corner: usize,
         incisors: Option<Incisors>,
-        head: Option<f32>,
+        head: Option<SameHead>,
     ) -> Option<Self> {
         let target = MouthFrame::new(target, corner)?;
         let donor = MouthFrame::new(donor, corner)?;
-        let scale = (donor.width / target.width).min(head.unwrap_or(f32::MAX));
+        let fit = donor.width / target.width;
+        let scale = match head {
+            Some(h) if fit >= h.scale => h.scale,
+            Some(h) => fit + (h.scale - fit) * h.widened.clamp(0.0, 1.0),
+            None => fit,
+        };
         Some(OpeningWarp {
             scale,
             offset: 0.5 * (donor.width - scale * target.width),
@@ -163,16 +182,34 @@ impl OpeningWarp {
         })
     }
 
+    /// A donor column within its mouth, clear of its corners by half a pixel.
+    fn clamped(&self, a_s: f32) -> f32 {
+        a_s.clamp(0.5, (self.donor.width - 0.5).max(0.5))
+    }
+
+    /// The donor's column (distance along its mouth) that the target's column at distance `a`
+    /// along its own shows; none beyond the donor's corners (a wider target keeping the
+    /// donor's teeth at their size), where the donor opens nothing.
+    fn donor_column(&self, a: f32) -> Option<f32> {
+        let a_s = a * self.scale + self.offset;
+        let beyond = self.scale * self.target.width > self.donor.width + 0.5
+            && (a_s < 0.0 || a_s > self.donor.width);
+        (!beyond).then(|| self.clamped(a_s))
+    }
+
     /// How much of the target's opening the donor's opens in the column of target pixel `q`
     /// (the donor column's height over the target's, in target pixels): 0 where the donor's
     /// lips meet there, none outside the target's columns.
     pub fn column_ratio(&self, q: [f32; 2]) -> Option<f32> {
         let [a, _] = self.target.to_local(q);
         let (d0, d1) = column_span(&self.target.local, a)?;
-        let a_s = (a * self.scale + self.offset).clamp(0.5, (self.donor.width - 0.5).max(0.5));
-        Some(column_span(&self.donor.local, a_s).map_or(0.0, |(s0, s1)| {
-            (s1 - s0) / (self.scale * (d1 - d0)).max(1e-3)
-        }))
+        let a_s = self.donor_column(a);
+        Some(
+            a_s.and_then(|a_s| column_span(&self.donor.local, a_s))
+                .map_or(0.0, |(s0, s1)| {
+                    (s1 - s0) / (self.scale * (d1 - d0)).max(1e-3)
+                }),
+        )
     }
 
     /// Where the target pixel `q` takes its colour from; none outside the target's columns.
@@ -181,8 +218,9 @@ impl OpeningWarp {
         let (d0, d1) = column_span(&self.target.local, a)?;
         let h_d = (d1 - d0).max(1e-3);
         let down = ((b - d0) / h_d).clamp(0.0, 1.0);
-        let a_s = (a * self.scale + self.offset).clamp(0.5, (self.donor.width - 0.5).max(0.5));
-        let Some((s0, s1)) = column_span(&self.donor.local, a_s) else {
+        let a_d = self.donor_column(a);
+        let a_s = a_d.unwrap_or_else(|| self.clamped(a * self.scale + self.offset));
+        let Some((s0, s1)) = a_d.and_then(|a_s| column_span(&self.donor.local, a_s)) else {
             return Some(Warped {
                 at: self.donor.to_image([a_s, 0.0]),
                 cavity: 1.0,
@@ -360,7 +398,13 @@ mod tests {
             .iter()
             .map(|&[x, y]| [100.0 + 0.75 * (x - 100.0), y])
             .collect();
-        let rigid = OpeningWarp::new(&target, &donor, 4, None, Some(1.0)).unwrap();
+        let head = |widened| {
+            Some(SameHead {
+                scale: 1.0,
+                widened,
+            })
+        };
+        let rigid = OpeningWarp::new(&target, &donor, 4, None, head(0.0)).unwrap();
         for x in [86.0, 100.0, 113.0] {
             let w = rigid.map([x, 50.0]).unwrap();
             assert!((w.at[0] - x).abs() < 0.01, "{x}: {w:?}");
@@ -370,10 +414,23 @@ mod tests {
         let spread = OpeningWarp::new(&target, &donor, 4, None, None).unwrap();
         let w = spread.map([86.0, 50.0]).unwrap();
         assert!((w.at[0] - (80.0 + 1.0 / 0.75)).abs() < 0.01, "{w:?}");
-        // A wider target on the same head still spreads the donor's columns over it.
-        let wide = OpeningWarp::new(&donor, &target, 4, None, Some(1.0)).unwrap();
+        // A wider target on the same head spreads the donor's columns over it (a stretched
+        // mouth) …
+        let wide = OpeningWarp::new(&donor, &target, 4, None, head(0.0)).unwrap();
         let w = wide.map([81.0, 50.0]).unwrap();
         assert!((w.at[0] - 85.75).abs() < 0.01, "{w:?}");
+        // … or, smiling, keeps the teeth at their size: the donor's columns stay where they
+        // are and the target's outer 5 px on each side lie beyond the donor's corners, where
+        // the donor opens nothing.
+        let smile = OpeningWarp::new(&donor, &target, 4, None, head(1.0)).unwrap();
+        for x in [90.0, 100.0, 108.0] {
+            let w = smile.map([x, 50.0]).unwrap();
+            assert!((w.at[0] - x).abs() < 0.01, "{x}: {w:?}");
+        }
+        assert_eq!(smile.column_ratio([82.0, 50.0]), Some(0.0));
+        let half = OpeningWarp::new(&donor, &target, 4, None, head(0.5)).unwrap();
+        let w = half.map([90.0, 50.0]).unwrap();
+        assert!((w.at[0] - 0.5 * (92.5 + 90.0)).abs() < 0.01, "{w:?}");
     }
 
     #[test]
