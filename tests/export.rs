@@ -365,6 +365,90 @@ fn a_mouth_opened_beyond_the_source_shows_an_interior_from_the_clip_without_flic
     assert!(bank_jitter <= src_jitter, "{bank_jitter} vs {src_jitter}");
 }
 
+/// A smile whose lips barely part (a slit of a pixel or two between them, as most of d20's
+/// closed-lip happy frames draw) shows the lips' meeting line there, not the synthesised teeth
+/// falling on single pixels: a dotted white line along the lips (measured 24 specks in 653 slit
+/// columns before, 0 after; skipped without `../shared/media`).
+#[test]
+fn a_smiles_slit_between_the_lips_shows_no_dotted_line() {
+    use moodshift::composite::mouth::{inner_lip_loop, inside};
+    use moodshift::export::video::compositor_for;
+    use moodshift::face::rig;
+    let Some(clip) = common::shared_media("talking/liveportrait_d20.mp4") else {
+        eprintln!("skipped: ../shared/media is absent");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (video, path) = tracked_copy(dir.path(), &clip, "d20");
+    let project = Project::load(&path).unwrap();
+    let perf = project.performance.as_ref().unwrap();
+    let mut renderer = ProjectRenderer::open(&path, &AppearanceSettings::default()).unwrap();
+    let compositor = compositor_for(perf, &mut renderer, AppearanceKind::Warp).unwrap();
+    let mut reader = FrameReader::open(&video).unwrap();
+    let lips = inner_lip_loop();
+    let lum =
+        |p: [u8; 3]| 0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2]);
+    let (mut columns, mut specks) = (0usize, 0usize);
+    for n in (0..perf.frames.len()).step_by(3) {
+        let f = &perf.frames[n];
+        let Some(pose) = f.pose.as_ref() else {
+            continue;
+        };
+        // The happy edit's mouth: corners up, the upper lip raised over the upper teeth.
+        let mut target = f.weights.clone();
+        for (name, add) in [
+            ("mouthSmileLeft", 0.6),
+            ("mouthSmileRight", 0.6),
+            ("mouthUpperUpLeft", 0.3),
+            ("mouthUpperUpRight", 0.3),
+        ] {
+            let k = rig::index(name).unwrap();
+            target[k] = (target[k] + add).min(1.0);
+        }
+        let mouth: Vec<[f32; 2]> = {
+            let mesh = compositor.project(pose, &target);
+            lips.iter().map(|&i| [mesh[i][0], mesh[i][1]]).collect()
+        };
+        let mut out = reader.frame(n).unwrap().image;
+        compositor
+            .compose(&mut out, pose, &f.weights, &target, f.irises_px.as_ref())
+            .unwrap();
+        let (x0, x1) = mouth
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(a, b), q| (a.min(q[0]), b.max(q[0])));
+        // The brightest pixel of each slit column (at most 3 pixels tall).
+        let slit: Vec<Option<f32>> = (x0.floor() as u32..=x1.ceil() as u32)
+            .map(|x| {
+                let column: Vec<u32> = (0..out.height())
+                    .filter(|&y| inside([x as f32 + 0.5, y as f32 + 0.5], &mouth))
+                    .collect();
+                (!column.is_empty() && column.len() <= 3).then(|| {
+                    column
+                        .iter()
+                        .map(|&y| lum(out.get_pixel(x, y).0))
+                        .fold(f32::MIN, f32::max)
+                })
+            })
+            .collect();
+        // A speck: a slit column 30 levels brighter than the mean of the slit columns two
+        // pixels either side of it.
+        for i in 2..slit.len().saturating_sub(2) {
+            if let (Some(l), Some(a), Some(b)) = (slit[i], slit[i - 2], slit[i + 2]) {
+                columns += 1;
+                if l - 0.5 * (a + b) > 30.0 {
+                    specks += 1;
+                }
+            }
+        }
+    }
+    eprintln!("{columns} columns of slits between the lips, {specks} bright specks");
+    assert!(
+        columns >= 200,
+        "the smile parts the lips by a slit on many frames"
+    );
+    assert!(specks * 100 <= columns, "{specks} specks of {columns}");
+}
+
 /// Re-tracked inner-lip gap (centres 13–14) over the interocular distance (eye corners 33–263).
 fn relative_gap(points: &[[f32; 3]]) -> f32 {
     let d = |a: usize, b: usize| {

@@ -413,7 +413,9 @@ impl FaceCompositor {
             for x in lo_x..=hi_x {
                 let column = column_span(&mouth_dst, x as f32 + 0.5);
                 // A slit of a column (under THIN_OPENING pixels tall) shows what the source
-                // shows there, its lips meeting, not another interior squeezed into a line.
+                // shows there, its lips meeting, not another interior squeezed into a line —
+                // nor the cavity or the bare teeth of a wider opening, which in a slit one or
+                // two pixels tall fall on single pixels: a dotted white or dark line.
                 let open = column.map_or(1.0, |(top, bottom)| {
                     ((bottom - top - THIN_OPENING[0]) / (THIN_OPENING[1] - THIN_OPENING[0]))
                         .clamp(0.0, 1.0)
@@ -440,10 +442,10 @@ impl FaceCompositor {
                                 mix(
                                     bilinear(frame, m.at[0], m.at[1]),
                                     gap_colour(|p| bilinear(frame, p[0], p[1]), &m, lips),
-                                    m.cavity,
+                                    m.cavity * open,
                                 ),
                                 synth,
-                                m.teeth,
+                                m.teeth * open,
                             ),
                             None => cavity(down, lips),
                         };
