@@ -85,7 +85,7 @@ pub struct Rig {
 pub const ICT_RIG: &[u8] = include_bytes!("../../assets/face/ict_rig.bin");
 
 /// Recorded sha256 of [`ICT_RIG`].
-pub const ICT_RIG_SHA256: &str = "c71326ccc1ff0f4c317cab36ea2906d07700b0755f9690df65817747e5aa6f1f";
+pub const ICT_RIG_SHA256: &str = "d5f5f344d639ecc21ffb178f0fac4c413720cb485c5846051b122a8a2f953b65";
 
 /// Rounds of local relaxation [`Rig::shape`] tries on a folded patch before it scales the
 /// whole combination.
