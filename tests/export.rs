@@ -261,34 +261,62 @@ fn loop_colour(image: &image::RgbImage, points: &[[f32; 3]], ids: &[usize]) -> [
     sum.map(|s| s / n.max(1.0))
 }
 
+/// The d20 talking clip from `../shared/media`, copied and tracked in `dir`, with the export's
+/// compositor for it; none without the clip.
+struct TrackedD20 {
+    video: PathBuf,
+    path: PathBuf,
+    project: Project,
+    compositor: moodshift::composite::FaceCompositor,
+}
+
+impl TrackedD20 {
+    fn open(dir: &Path) -> Option<Self> {
+        let clip = common::shared_media("talking/liveportrait_d20.mp4")?;
+        let (video, path) = tracked_copy(dir, &clip, "d20");
+        let project = Project::load(&path).unwrap();
+        let mut renderer = ProjectRenderer::open(&path, &AppearanceSettings::default()).unwrap();
+        let perf = project.performance.as_ref().unwrap();
+        let compositor =
+            moodshift::export::video::compositor_for(perf, &mut renderer, AppearanceKind::Warp)
+                .unwrap();
+        Some(TrackedD20 {
+            video,
+            path,
+            project,
+            compositor,
+        })
+    }
+
+    fn perf(&self) -> &moodshift::project::Performance {
+        self.project.performance.as_ref().unwrap()
+    }
+}
+
 #[test]
 fn a_mouth_opened_beyond_the_source_shows_an_interior_from_the_clip_without_flicker() {
     use moodshift::composite::mouth::{inner_lip_loop, outer_lip_loop};
     use moodshift::export::video::compositor_for;
     use moodshift::face::rig;
     use moodshift::track::{FaceTracker, TrackerSettings};
-    let Some(clip) = common::shared_media("talking/liveportrait_d20.mp4") else {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(d20) = TrackedD20::open(dir.path()) else {
         eprintln!("skipped: ../shared/media is absent");
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let (video, path) = tracked_copy(dir.path(), &clip, "d20");
-    let project = Project::load(&path).unwrap();
-    let perf = project.performance.as_ref().unwrap();
-    let mut renderer = ProjectRenderer::open(&path, &AppearanceSettings::default()).unwrap();
-    let compositor = compositor_for(perf, &mut renderer, AppearanceKind::Warp).unwrap();
+    let (video, path, perf, compositor) = (&d20.video, &d20.path, d20.perf(), &d20.compositor);
     let donors = compositor.mouths().donors().len();
     eprintln!("mouth bank: {donors} donors");
     assert!(donors >= 3, "a talking clip opens its mouth often");
     let own_only = {
-        let mut r = ProjectRenderer::open(&path, &AppearanceSettings::default()).unwrap();
+        let mut r = ProjectRenderer::open(path, &AppearanceSettings::default()).unwrap();
         compositor_for(perf, &mut r, AppearanceKind::Warp)
             .unwrap()
             .with_mouths(Default::default())
     };
     let jaw = rig::index("jawOpen").unwrap();
     let mut tracker = FaceTracker::new(TrackerSettings::default()).unwrap();
-    let mut reader = FrameReader::open(&video).unwrap();
+    let mut reader = FrameReader::open(video).unwrap();
     let lips = inner_lip_loop();
     let outer = outer_lip_loop();
     let (mut with_bank, mut without, mut frames) = (0.0f32, 0.0f32, 0usize);
@@ -372,19 +400,14 @@ fn a_mouth_opened_beyond_the_source_shows_an_interior_from_the_clip_without_flic
 #[test]
 fn a_smiles_slit_between_the_lips_shows_no_dotted_line() {
     use moodshift::composite::mouth::{inner_lip_loop, inside};
-    use moodshift::export::video::compositor_for;
     use moodshift::face::rig;
-    let Some(clip) = common::shared_media("talking/liveportrait_d20.mp4") else {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(d20) = TrackedD20::open(dir.path()) else {
         eprintln!("skipped: ../shared/media is absent");
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let (video, path) = tracked_copy(dir.path(), &clip, "d20");
-    let project = Project::load(&path).unwrap();
-    let perf = project.performance.as_ref().unwrap();
-    let mut renderer = ProjectRenderer::open(&path, &AppearanceSettings::default()).unwrap();
-    let compositor = compositor_for(perf, &mut renderer, AppearanceKind::Warp).unwrap();
-    let mut reader = FrameReader::open(&video).unwrap();
+    let (video, perf, compositor) = (&d20.video, d20.perf(), &d20.compositor);
+    let mut reader = FrameReader::open(video).unwrap();
     let lips = inner_lip_loop();
     let lum =
         |p: [u8; 3]| 0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2]);
