@@ -261,31 +261,38 @@ fn loop_colour(image: &image::RgbImage, points: &[[f32; 3]], ids: &[usize]) -> [
     sum.map(|s| s / n.max(1.0))
 }
 
-/// The d20 talking clip from `../shared/media`, copied and tracked in `dir`, with the export's
-/// compositor for it; none without the clip.
-struct TrackedD20 {
+/// A clip copied and tracked in `dir`, with the export's compositor for it.
+struct TrackedClip {
     video: PathBuf,
     path: PathBuf,
     project: Project,
     compositor: moodshift::composite::FaceCompositor,
 }
 
-impl TrackedD20 {
-    fn open(dir: &Path) -> Option<Self> {
-        let clip = common::shared_media("talking/liveportrait_d20.mp4")?;
-        let (video, path) = tracked_copy(dir, &clip, "d20");
+impl TrackedClip {
+    /// The d20 talking clip from `../shared/media`; none without it.
+    fn d20(dir: &Path) -> Option<Self> {
+        Some(Self::open(
+            dir,
+            &common::shared_media("talking/liveportrait_d20.mp4")?,
+            "d20",
+        ))
+    }
+
+    fn open(dir: &Path, clip: &Path, name: &str) -> Self {
+        let (video, path) = tracked_copy(dir, clip, name);
         let project = Project::load(&path).unwrap();
         let mut renderer = ProjectRenderer::open(&path, &AppearanceSettings::default()).unwrap();
         let perf = project.performance.as_ref().unwrap();
         let compositor =
             moodshift::export::video::compositor_for(perf, &mut renderer, AppearanceKind::Warp)
                 .unwrap();
-        Some(TrackedD20 {
+        TrackedClip {
             video,
             path,
             project,
             compositor,
-        })
+        }
     }
 
     fn perf(&self) -> &moodshift::project::Performance {
@@ -300,7 +307,7 @@ fn a_mouth_opened_beyond_the_source_shows_an_interior_from_the_clip_without_flic
     use moodshift::face::rig;
     use moodshift::track::{FaceTracker, TrackerSettings};
     let dir = tempfile::tempdir().unwrap();
-    let Some(d20) = TrackedD20::open(dir.path()) else {
+    let Some(d20) = TrackedClip::d20(dir.path()) else {
         eprintln!("skipped: ../shared/media is absent");
         return;
     };
@@ -402,7 +409,7 @@ fn a_smiles_slit_between_the_lips_shows_no_dotted_line() {
     use moodshift::composite::mouth::{inner_lip_loop, inside};
     use moodshift::face::rig;
     let dir = tempfile::tempdir().unwrap();
-    let Some(d20) = TrackedD20::open(dir.path()) else {
+    let Some(d20) = TrackedClip::d20(dir.path()) else {
         eprintln!("skipped: ../shared/media is absent");
         return;
     };
@@ -470,6 +477,78 @@ fn a_smiles_slit_between_the_lips_shows_no_dotted_line() {
         "the smile parts the lips by a slit on many frames"
     );
     assert!(specks * 100 <= columns, "{specks} specks of {columns}");
+}
+
+/// A smile on a small mouth (the bundled carphone clip, 14 px between the inner-lip corners)
+/// spreads the frame's own teeth over the widened mouth rather than keeping them at their size:
+/// carried one column to one column along the smile's curve, its 2-pixel teeth row broke into
+/// dark specks between bright ones — brown, broken-looking teeth in the demo. The smile may show
+/// no more dark specks among its teeth than the source's own mouths.
+#[test]
+fn a_small_mouths_smile_shows_its_teeth_without_dark_specks() {
+    use moodshift::composite::mouth::{inner_lip_loop, inside};
+    use moodshift::face::rig;
+    let dir = tempfile::tempdir().unwrap();
+    let clip = TrackedClip::open(dir.path(), &moodshift::samples::carphone(), "carphone");
+    let (perf, compositor) = (clip.perf(), &clip.compositor);
+    let mut reader = FrameReader::open(&clip.video).unwrap();
+    let lips = inner_lip_loop();
+    let lum = |p: &image::Rgb<u8>| {
+        0.299 * f32::from(p.0[0]) + 0.587 * f32::from(p.0[1]) + 0.114 * f32::from(p.0[2])
+    };
+    // A dark speck: a pixel inside the mouth darker than 0.7 of the brightest pixel within two
+    // on either side of it along its row, both of them bright (teeth, over 80).
+    let specks = |img: &image::RgbImage, mouth: &[[f32; 2]]| {
+        let mut n = 0;
+        for y in 0..img.height() {
+            for x in 2..img.width().saturating_sub(2) {
+                if !inside([x as f32 + 0.5, y as f32 + 0.5], mouth) {
+                    continue;
+                }
+                let l = lum(img.get_pixel(x, y));
+                let left = lum(img.get_pixel(x - 1, y)).max(lum(img.get_pixel(x - 2, y)));
+                let right = lum(img.get_pixel(x + 1, y)).max(lum(img.get_pixel(x + 2, y)));
+                if left > 80.0 && right > 80.0 && l < 0.7 * left.min(right) {
+                    n += 1;
+                }
+            }
+        }
+        n
+    };
+    let (mut source_specks, mut edit_specks) = (0usize, 0usize);
+    for n in (0..perf.frames.len()).step_by(2) {
+        let f = &perf.frames[n];
+        let Some(pose) = f.pose.as_ref() else {
+            continue;
+        };
+        let mut target = f.weights.clone();
+        for (name, add) in [
+            ("mouthSmileLeft", 0.6),
+            ("mouthSmileRight", 0.6),
+            ("mouthUpperUpLeft", 0.3),
+            ("mouthUpperUpRight", 0.3),
+        ] {
+            let k = rig::index(name).unwrap();
+            target[k] = (target[k] + add).min(1.0);
+        }
+        let contour = |w: &[f32]| -> Vec<[f32; 2]> {
+            let mesh = compositor.project(pose, w);
+            lips.iter().map(|&i| [mesh[i][0], mesh[i][1]]).collect()
+        };
+        let source = reader.frame(n).unwrap().image;
+        let mut out = source.clone();
+        compositor
+            .compose(&mut out, pose, &f.weights, &target, f.irises_px.as_ref())
+            .unwrap();
+        source_specks += specks(&source, &contour(&f.weights));
+        edit_specks += specks(&out, &contour(&target));
+    }
+    eprintln!("dark specks among the teeth: source {source_specks}, smile {edit_specks}");
+    // Measured: the source's own mouths 30, the smile 22; 59 with the teeth kept at their size.
+    assert!(
+        edit_specks <= source_specks,
+        "{edit_specks} specks against the source's {source_specks}"
+    );
 }
 
 /// Re-tracked inner-lip gap (centres 13–14) over the interocular distance (eye corners 33–263).

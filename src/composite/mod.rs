@@ -93,6 +93,22 @@ const DONOR_OPENING: [f32; 2] = [0.4, 0.6];
 /// show side teeth at their size, and from which it shows them fully.
 const SIDE_TEETH_SMILE: [f32; 2] = [0.1, 0.3];
 
+/// Width (pixels, between the source's inner-lip corners) below which a widened mouth's teeth
+/// are spread over it as before, and from which they keep their size: an upper incisor spans
+/// about a sixth of it, and on a smaller mouth (the bundled carphone clip's 14 px) the frame's
+/// own 2-pixel row, carried one column to one column along the smile's curve, broke into light
+/// and dark specks where the spread smooths it.
+const SIDE_TEETH_WIDTH_PX: [f32; 2] = [20.0, 30.0];
+
+/// How much of a mouth whose inner-lip loop is `mouth` (image pixels, its corners at 0 and
+/// [`INNER_CORNER`]) is large enough to show its teeth at their own size (0 … 1).
+fn teeth_resolved(mouth: &[[f32; 2]]) -> f32 {
+    let (a, b) = (mouth[0], mouth[INNER_CORNER]);
+    let width = (a[0] - b[0]).hypot(a[1] - b[1]);
+    ((width - SIDE_TEETH_WIDTH_PX[0]) / (SIDE_TEETH_WIDTH_PX[1] - SIDE_TEETH_WIDTH_PX[0]))
+        .clamp(0.0, 1.0)
+}
+
 /// How much of a mouth widened from `source` to `target` weights keeps the frame's own teeth
 /// at their size, its outer columns left to the mouth bank or the synthesised teeth (0 … 1):
 /// as far as the widening is a smile's — its corners pulled back and up uncover the side teeth
@@ -346,7 +362,7 @@ impl FaceCompositor {
                 }),
                 Some(SameHead {
                     scale: 1.0,
-                    widened: side_teeth(source, target),
+                    widened: side_teeth(source, target) * teeth_resolved(&mouth_src),
                 }),
             );
             let (lo, hi) = bounds(&mouth_dst);
