@@ -400,6 +400,21 @@ fn a_mouth_opened_beyond_the_source_shows_an_interior_from_the_clip_without_flic
     assert!(bank_jitter <= src_jitter, "{bank_jitter} vs {src_jitter}");
 }
 
+/// The happy edit's mouth over `weights`: corners up, the upper lip raised over the upper teeth.
+fn smiling(weights: &[f32]) -> Vec<f32> {
+    let mut target = weights.to_vec();
+    for (name, add) in [
+        ("mouthSmileLeft", 0.6),
+        ("mouthSmileRight", 0.6),
+        ("mouthUpperUpLeft", 0.3),
+        ("mouthUpperUpRight", 0.3),
+    ] {
+        let k = moodshift::face::rig::index(name).unwrap();
+        target[k] = (target[k] + add).min(1.0);
+    }
+    target
+}
+
 /// A smile whose lips barely part (a slit of a pixel or two between them, as most of d20's
 /// closed-lip happy frames draw) shows the lips' meeting line there, not the synthesised teeth
 /// falling on single pixels: a dotted white line along the lips (measured 24 specks in 653 slit
@@ -407,7 +422,6 @@ fn a_mouth_opened_beyond_the_source_shows_an_interior_from_the_clip_without_flic
 #[test]
 fn a_smiles_slit_between_the_lips_shows_no_dotted_line() {
     use moodshift::composite::mouth::{inner_lip_loop, inside};
-    use moodshift::face::rig;
     let dir = tempfile::tempdir().unwrap();
     let Some(d20) = TrackedClip::d20(dir.path()) else {
         eprintln!("skipped: ../shared/media is absent");
@@ -424,17 +438,7 @@ fn a_smiles_slit_between_the_lips_shows_no_dotted_line() {
         let Some(pose) = f.pose.as_ref() else {
             continue;
         };
-        // The happy edit's mouth: corners up, the upper lip raised over the upper teeth.
-        let mut target = f.weights.clone();
-        for (name, add) in [
-            ("mouthSmileLeft", 0.6),
-            ("mouthSmileRight", 0.6),
-            ("mouthUpperUpLeft", 0.3),
-            ("mouthUpperUpRight", 0.3),
-        ] {
-            let k = rig::index(name).unwrap();
-            target[k] = (target[k] + add).min(1.0);
-        }
+        let target = smiling(&f.weights);
         let mouth: Vec<[f32; 2]> = {
             let mesh = compositor.project(pose, &target);
             lips.iter().map(|&i| [mesh[i][0], mesh[i][1]]).collect()
@@ -487,7 +491,6 @@ fn a_smiles_slit_between_the_lips_shows_no_dotted_line() {
 #[test]
 fn a_small_mouths_smile_shows_its_teeth_without_dark_specks() {
     use moodshift::composite::mouth::{inner_lip_loop, inside};
-    use moodshift::face::rig;
     let dir = tempfile::tempdir().unwrap();
     let clip = TrackedClip::open(dir.path(), &moodshift::samples::carphone(), "carphone");
     let (perf, compositor) = (clip.perf(), &clip.compositor);
@@ -521,16 +524,7 @@ fn a_small_mouths_smile_shows_its_teeth_without_dark_specks() {
         let Some(pose) = f.pose.as_ref() else {
             continue;
         };
-        let mut target = f.weights.clone();
-        for (name, add) in [
-            ("mouthSmileLeft", 0.6),
-            ("mouthSmileRight", 0.6),
-            ("mouthUpperUpLeft", 0.3),
-            ("mouthUpperUpRight", 0.3),
-        ] {
-            let k = rig::index(name).unwrap();
-            target[k] = (target[k] + add).min(1.0);
-        }
+        let target = smiling(&f.weights);
         let contour = |w: &[f32]| -> Vec<[f32; 2]> {
             let mesh = compositor.project(pose, w);
             lips.iter().map(|&i| [mesh[i][0], mesh[i][1]]).collect()
