@@ -982,12 +982,26 @@ fn the_strength_calibration_reaches_posed_strength_and_half_intensity_gives_half
     export_project(&path, &plain, ModelSet::bundled(), &options()).unwrap();
     let without = Project::load(&path).unwrap();
     assert!(without.strength.is_empty());
+    // The raise is the offset where it fits under the weights' bound of 1; where the curve
+    // already raises the lip more than 1 − offset it stops there (and the lip term takes a few
+    // hundredths back where the raised lip moves the speech's key vertices).
+    let fitting = {
+        let curves = &without.transformed.as_ref().unwrap().frames;
+        curves
+            .iter()
+            .map(|t| {
+                let raised: Vec<f32> = t.iter().map(|w| (w + upper.offset).min(1.0)).collect();
+                cue_of("mouthUpperUp", &raised) - cue_of("mouthUpperUp", t)
+            })
+            .sum::<f32>()
+            / curves.len() as f32
+    };
     let raise = change(&with, "mouthUpperUp") - change(&without, "mouthUpperUp");
-    assert!(
-        (raise - upper.offset).abs() < 0.05,
-        "{raise} vs {}",
+    eprintln!(
+        "upper lip: offset {:+.3}, fitting under 1 {fitting:+.3}, raised {raise:+.3}",
         upper.offset
     );
+    assert!((raise - fitting).abs() < 0.05, "{raise} vs {fitting}");
     let smiles = (change(&with, "mouthSmile"), change(&without, "mouthSmile"));
     assert!(
         (smiles.0 / smiles.1 - smile.gain).abs() < 0.05,
