@@ -67,6 +67,9 @@ pub struct FaceCompositor {
     relight: Relight,
     mouths: MouthBank,
     interior: MouthInterior,
+    /// Per template triangle: whether it may be left out where it turns over (none of its
+    /// vertices on an edge of the mesh, [`unfolded_triangles`]).
+    foldable: Vec<bool>,
 }
 
 /// While the source opens its lips at least this fraction of the target's opening, the mouth
@@ -127,6 +130,37 @@ fn side_teeth(source: &[f32], target: &[f32]) -> f32 {
 }
 
 /// Mean of `depth` over the vertices `ids`.
+/// Twice the least area (px²) of a source triangle whose orientation is trusted.
+const FOLD_AREA: f32 = 0.05;
+
+/// The triangles to draw: all but the `foldable` ones that turn over from the source to the
+/// target image. One that turns over has folded under its neighbours (the strip of skin below
+/// the nose, where a raised upper lip pushes it up into the nostrils' shadow), and drawn it
+/// would lay the source's nostril shadow mirrored over the fold, a hard dark line; left out,
+/// the neighbours covering it show, as the surface does. A triangle on an edge of the mesh (the
+/// lids, the lips' opening, the face's outline) has no neighbour beyond that edge to cover it,
+/// and stays.
+fn unfolded_triangles(
+    triangles: &[[u32; 3]],
+    foldable: &[bool],
+    src: &[[f32; 2]],
+    dst: &[[f32; 2]],
+) -> Vec<[u32; 3]> {
+    let area = |xy: &[[f32; 2]], t: &[u32; 3]| {
+        let (a, b, c) = (xy[t[0] as usize], xy[t[1] as usize], xy[t[2] as usize]);
+        (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    };
+    triangles
+        .iter()
+        .zip(foldable)
+        .filter(|&(t, &foldable)| {
+            let before = area(src, t);
+            !foldable || before.abs() <= FOLD_AREA || before * area(dst, t) >= 0.0
+        })
+        .map(|(t, _)| *t)
+        .collect()
+}
+
 fn lips_depth(depth: &[f32], ids: &[usize]) -> f32 {
     ids.iter().map(|&i| depth[i]).sum::<f32>() / ids.len().max(1) as f32
 }
@@ -174,6 +208,13 @@ impl FaceCompositor {
         appearance: FaceAppearance,
     ) -> Self {
         let interior = MouthInterior::new(&template.mesh.positions, &rig.neutral[..468]);
+        let edge: std::collections::BTreeSet<usize> =
+            template.boundary_loops().into_iter().flatten().collect();
+        let foldable = template
+            .triangles
+            .iter()
+            .map(|t| !t.iter().any(|&v| edge.contains(&(v as usize))))
+            .collect();
         FaceCompositor {
             template,
             rig,
@@ -183,6 +224,7 @@ impl FaceCompositor {
             relight: Relight::Luminance,
             mouths: MouthBank::default(),
             interior,
+            foldable,
         }
     }
 
@@ -257,7 +299,9 @@ impl FaceCompositor {
             FaceAppearance::Warp => &src.xy,
             FaceAppearance::Albedo(_) => &self.template.mesh.uvs,
         };
-        let triangles = &self.template.triangles;
+        let unfolded =
+            unfolded_triangles(&self.template.triangles, &self.foldable, &src.xy, &dst.xy);
+        let triangles = &unfolded[..];
         let mesh = |normals| ScreenMesh {
             xy: &dst.xy,
             depth: &dst.depth,
@@ -1041,6 +1085,49 @@ fn grow(mask: &Plane, reach: usize) -> Vec<bool> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_triangle_that_turns_over_is_left_out_unless_on_the_edge_and_the_others_kept() {
+        // A strip of three triangles; in the target the middle vertex pair is pushed past the
+        // top pair (a fold), turning the middle triangle over; the last one keeps its order.
+        let src = [
+            [0.0, 0.0],
+            [10.0, 0.0],
+            [0.0, 4.0],
+            [10.0, 4.0],
+            [0.0, 8.0],
+            [10.0, 8.0],
+        ];
+        let mut dst = src;
+        dst[2] = [0.0, -1.0];
+        let triangles = [[0, 1, 2], [1, 3, 2], [2, 3, 4]];
+        let area = |xy: &[[f32; 2]], t: &[u32; 3]| {
+            let (a, b, c) = (xy[t[0] as usize], xy[t[1] as usize], xy[t[2] as usize]);
+            (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        };
+        assert!(area(&src, &triangles[0]) * area(&dst, &triangles[0]) < 0.0);
+        let all = [true; 3];
+        assert_eq!(
+            unfolded_triangles(&triangles, &all, &src, &dst),
+            vec![[1, 3, 2], [2, 3, 4]]
+        );
+        // Unmoved, nothing is left out; a source triangle too thin to have an orientation is
+        // kept whatever the target does, and so is one on the mesh's edge.
+        assert_eq!(
+            unfolded_triangles(&triangles, &all, &src, &src),
+            triangles.to_vec()
+        );
+        let mut thin = src;
+        thin[2] = [0.001, 0.001];
+        assert_eq!(
+            unfolded_triangles(&triangles[..1], &all, &thin, &dst),
+            vec![[0, 1, 2]]
+        );
+        assert_eq!(
+            unfolded_triangles(&triangles, &[false, true, true], &src, &dst),
+            triangles.to_vec()
+        );
+    }
 
     /// A closed lid loop (corners at indices 0 and 8) of an eye centred at (`cx`, `cy`), `w` wide,
     /// its upper lid `up` and its lower lid `down` pixels from the centre line.
