@@ -129,7 +129,6 @@ fn side_teeth(source: &[f32], target: &[f32]) -> f32 {
         .clamp(0.0, 1.0)
 }
 
-/// Mean of `depth` over the vertices `ids`.
 /// Twice the least area (px²) of a source triangle whose orientation is trusted.
 const FOLD_AREA: f32 = 0.05;
 
@@ -161,6 +160,7 @@ fn unfolded_triangles(
         .collect()
 }
 
+/// Mean of `depth` over the vertices `ids`.
 fn lips_depth(depth: &[f32], ids: &[usize]) -> f32 {
     ids.iter().map(|&i| depth[i]).sum::<f32>() / ids.len().max(1) as f32
 }

@@ -57,7 +57,7 @@ pub const OFFSET: f32 = 0.3;
 /// the incisors' edge). At 0.3 a smile's lip read +0.12…+0.14 on d20 and d12 against the posed
 /// +0.38…+0.47; at 0.6 the nostrils narrow as they do in a real smile (W009's posed happy
 /// clip), and every happy edit of the dev clips stopped there, d20's whole clip at +0.24; at
-/// 0.8 W009 / d20 / d12 read +0.43 / +0.31 / +0.37 (the lip thinner over more of the upper
+/// 0.8 W009 / d20 / d12 read +0.43 / +0.31 / +0.36 (the lip thinner over more of the upper
 /// teeth, no fold, looked at). A jaw offset of 0.6 gaped the mouth of d20's angry edit, and of
 /// 0.45 made d20's and d12's angry edits read more surprised: every other cue but the lids
 /// stays at [`OFFSET`].
