@@ -132,6 +132,12 @@ fn side_teeth(source: &[f32], target: &[f32]) -> f32 {
 /// Twice the least area (px²) of a source triangle whose orientation is trusted.
 const FOLD_AREA: f32 = 0.05;
 
+/// Twice the signed area of triangle `t` in the image positions `xy` (px²).
+fn signed_area(xy: &[[f32; 2]], t: &[u32; 3]) -> f32 {
+    let (a, b, c) = (xy[t[0] as usize], xy[t[1] as usize], xy[t[2] as usize]);
+    (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+}
+
 /// The triangles to draw: all but the `foldable` ones that turn over from the source to the
 /// target image. One that turns over has folded under its neighbours (the strip of skin below
 /// the nose, where a raised upper lip pushes it up into the nostrils' shadow), and drawn it
@@ -145,16 +151,12 @@ fn unfolded_triangles(
     src: &[[f32; 2]],
     dst: &[[f32; 2]],
 ) -> Vec<[u32; 3]> {
-    let area = |xy: &[[f32; 2]], t: &[u32; 3]| {
-        let (a, b, c) = (xy[t[0] as usize], xy[t[1] as usize], xy[t[2] as usize]);
-        (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-    };
     triangles
         .iter()
         .zip(foldable)
         .filter(|&(t, &foldable)| {
-            let before = area(src, t);
-            !foldable || before.abs() <= FOLD_AREA || before * area(dst, t) >= 0.0
+            let before = signed_area(src, t);
+            !foldable || before.abs() <= FOLD_AREA || before * signed_area(dst, t) >= 0.0
         })
         .map(|(t, _)| *t)
         .collect()
@@ -1101,11 +1103,7 @@ mod tests {
         let mut dst = src;
         dst[2] = [0.0, -1.0];
         let triangles = [[0, 1, 2], [1, 3, 2], [2, 3, 4]];
-        let area = |xy: &[[f32; 2]], t: &[u32; 3]| {
-            let (a, b, c) = (xy[t[0] as usize], xy[t[1] as usize], xy[t[2] as usize]);
-            (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
-        };
-        assert!(area(&src, &triangles[0]) * area(&dst, &triangles[0]) < 0.0);
+        assert!(signed_area(&src, &triangles[0]) * signed_area(&dst, &triangles[0]) < 0.0);
         let all = [true; 3];
         assert_eq!(
             unfolded_triangles(&triangles, &all, &src, &dst),
