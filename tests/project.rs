@@ -418,6 +418,88 @@ fn example_project_loads_and_matches_its_video() {
     assert_eq!(csv.lines().count(), 121);
 }
 
+/// Issue 19's "removing an expression": a smile held in every frame must not stay in the
+/// estimated neutral. On carphone's tracked neutral (a real face, which the blendshape network
+/// reads at mouthSmile 0.01) with 0.7 of the subject rig's smile added — a neutral that smiles,
+/// as the astronaut photo's estimate did (0.64–0.68) — the smile is read, taken out until the
+/// network reads none, and the face comes most of the way back to the real one; the real neutral
+/// itself is left alone.
+#[test]
+fn a_smile_absorbed_into_the_estimated_neutral_is_taken_out_and_a_real_neutral_is_kept() {
+    use moodshift::face::Template;
+    use moodshift::face::blendshapes::BlendshapeNet;
+    use moodshift::face::check::scores;
+    use moodshift::fit::{NEUTRAL_SMILE, unsmiling_neutral};
+    let (_, path) = tracked();
+    let neutral = Project::load(path).unwrap().performance.unwrap().identity;
+    let template = Template::bundled();
+    let generic = rig::Rig::canonical(&template);
+    let net = BlendshapeNet::load().unwrap();
+    let smiles = [
+        rig::index("mouthSmileLeft").unwrap(),
+        rig::index("mouthSmileRight").unwrap(),
+    ];
+    let smile_of = |face: &[[f32; 3]]| {
+        let rig = rig::Rig::for_subject(&template, face);
+        let s = scores(&net, &rig, &[0.0; 52]).unwrap();
+        smiles.map(|k| s[k])
+    };
+    assert!(smile_of(&neutral).iter().all(|&s| s < NEUTRAL_SMILE));
+    assert!(unsmiling_neutral(&template, &generic, &neutral).is_none());
+    let subject = rig::Rig::for_subject(&template, &neutral);
+    let mut smiling = neutral.clone();
+    for &k in &smiles {
+        for (p, d) in smiling.iter_mut().zip(&subject.deltas[k]) {
+            for a in 0..3 {
+                p[a] += 0.7 * d[a];
+            }
+        }
+    }
+    let before = smile_of(&smiling);
+    assert!(
+        before.iter().all(|&s| s > 0.4),
+        "smiling neutral reads {before:?}"
+    );
+    let fixed = unsmiling_neutral(&template, &generic, &smiling).expect("a smile to take out");
+    let after = smile_of(&fixed);
+    eprintln!("neutral with a smile: mouthSmile {before:?} -> {after:?}");
+    assert!(after.iter().all(|&s| s < NEUTRAL_SMILE), "{after:?}");
+    let worst = |face: &[[f32; 3]]| {
+        face.iter()
+            .zip(&neutral)
+            .map(|(a, b)| {
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+            })
+            .fold(0.0f32, f32::max)
+    };
+    let mean = |face: &[[f32; 3]]| {
+        face.iter()
+            .zip(&neutral)
+            .map(|(a, b)| {
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+            })
+            .sum::<f32>()
+            / face.len() as f32
+    };
+    let width = |face: &[[f32; 3]]| (face[61][0] - face[291][0]).abs();
+    eprintln!(
+        "distance to the real neutral: largest {:.3} / {:.3} cm, mean {:.3} / {:.3} cm (smiling / after); mouth width {:.3} real, {:.3} smiling, {:.3} after",
+        worst(&smiling),
+        worst(&fixed),
+        mean(&smiling),
+        mean(&fixed),
+        width(&neutral),
+        width(&smiling),
+        width(&fixed)
+    );
+    // Measured: mean distance 0.274 → 0.070 cm, 88 % of the mouth's widening taken back (the
+    // network stops reading a smile a little before all of it is gone).
+    assert!(mean(&fixed) < 0.35 * mean(&smiling));
+    let widening = width(&smiling) - width(&neutral);
+    assert!(width(&smiling) - width(&fixed) >= 0.8 * widening);
+    assert!(worst(&fixed) < worst(&smiling) / 3.0);
+}
+
 #[test]
 fn identity_can_be_lent_by_another_project_of_the_same_person() {
     let dir = tempfile::tempdir().unwrap();

@@ -160,9 +160,95 @@ pub fn fit_clip_with_identity(
     identity: Option<&[[f32; 3]]>,
 ) -> Option<ClipFit> {
     let generic = Rig::canonical(template);
-    fit_clip_with_rig(
+    let fit = fit_clip_with_rig(
         template, &generic, frames, width, height, settings, identity,
+    )?;
+    if identity.is_some() || settings.network_prior <= 0.0 {
+        return Some(fit);
+    }
+    let Some(neutral) = unsmiling_neutral(template, &generic, &fit.neutral) else {
+        return Some(fit);
+    };
+    fit_clip_with_rig(
+        template,
+        &generic,
+        frames,
+        width,
+        height,
+        settings,
+        Some(&neutral),
     )
+}
+
+/// MediaPipe's blendshape network's mouthSmile reading (either side) of an estimated neutral at
+/// or above which the neutral holds a smile: every real neutral face at hand reads 0.00–0.01 (the
+/// dev clips, the bundled carphone clip, W009's happy clip with its smile in the weights), the
+/// bundled astronaut photo's estimate 0.64–0.68 — a smile held in every frame is absorbed into
+/// the face when no frame shows the face without it.
+pub const NEUTRAL_SMILE: f32 = 0.05;
+
+/// Bisection steps of taking a smile out of an estimated neutral.
+const UNSMILE_STEPS: usize = 8;
+
+/// The estimated `neutral` (468 vertices, cm) with the smile it holds taken out, or none when it
+/// holds none ([`NEUTRAL_SMILE`]; or when the network cannot be loaded). The network reads the
+/// neutral's frontal landmarks; the face is moved back along the subject rig's smile shapes, in
+/// proportion to the smile read on each side, by the least amount (bisection) after which the
+/// network reads no smile — the network reads a mouth pulled in beyond neutral as no smile too,
+/// so the least amount is the one that does not overshoot. The smile is then measured in the
+/// weights, and an edit can take it away. Only the smile: a neutral face's brows, lids and lips
+/// read what its anatomy gives them (W009's raised brows 0.3, d12's lids 0.28), and the network
+/// cannot tell those from an expression.
+pub fn unsmiling_neutral(
+    template: &Template,
+    generic: &Rig,
+    neutral: &[[f32; 3]],
+) -> Option<Vec<[f32; 3]>> {
+    let net = crate::face::blendshapes::BlendshapeNet::load().ok()?;
+    let smiles: Vec<usize> = ["mouthSmileLeft", "mouthSmileRight"]
+        .iter()
+        .filter_map(|n| crate::face::rig::index(n))
+        .collect();
+    let smile_read = |face: &[[f32; 3]]| -> Option<Vec<f32>> {
+        let rig = transfer(template, generic, face);
+        let read = crate::face::check::scores(&net, &rig, &[0.0; 52]).ok()?;
+        Some(smiles.iter().map(|&k| read[k]).collect())
+    };
+    let smiling = |read: &[f32]| read.iter().any(|&s| s >= NEUTRAL_SMILE);
+    let rig = transfer(template, generic, neutral);
+    let read = smile_read(neutral)?;
+    if !smiling(&read) {
+        return None;
+    }
+    let mut step = vec![[0.0f32; 3]; neutral.len()];
+    for (&k, &r) in smiles.iter().zip(&read) {
+        for (s, d) in step.iter_mut().zip(&rig.deltas[k]) {
+            for a in 0..3 {
+                s[a] += r * d[a];
+            }
+        }
+    }
+    let at = |t: f32| -> Vec<[f32; 3]> {
+        neutral
+            .iter()
+            .zip(&step)
+            .map(|(p, s)| std::array::from_fn(|a| p[a] - t * s[a]))
+            .collect()
+    };
+    // The least t in (0, 1.5] whose face reads no smile; 1.5 when none does.
+    let (mut low, mut high) = (0.0f32, 1.5f32);
+    if smiling(&smile_read(&at(high))?) {
+        return Some(at(high));
+    }
+    for _ in 0..UNSMILE_STEPS {
+        let mid = 0.5 * (low + high);
+        if smiling(&smile_read(&at(mid))?) {
+            low = mid;
+        } else {
+            high = mid;
+        }
+    }
+    Some(at(high))
 }
 
 /// [`fit_clip_with_identity`] with another generic rig than the bundled one (the rig's build

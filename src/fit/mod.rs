@@ -9,6 +9,9 @@ pub mod gaze;
 pub mod pose;
 
 pub use camera::Camera;
-pub use clip::{ClipFit, FrameFit, Presence, fit_clip, fit_clip_with_identity, fit_clip_with_rig};
+pub use clip::{
+    ClipFit, FrameFit, NEUTRAL_SMILE, Presence, fit_clip, fit_clip_with_identity,
+    fit_clip_with_rig, unsmiling_neutral,
+};
 pub use frame::{FitModel, FitSettings, FrameState};
 pub use pose::Pose;
