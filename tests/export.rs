@@ -796,15 +796,17 @@ fn demo_edit_read_back(
 }
 
 /// The strength calibration of an edit away from an expression, on the bundled demo clip (the
-/// astronaut smiles throughout): happy → neutral aims at the posed smile taken away (every goal
-/// negative, the posed happy change reversed), never weakens the mapping's own removal, and the
-/// read-back of the export shows the smile and the raised upper lip going (measured 0.90 → 0.42
-/// and 0.67 → 0.31).
+/// astronaut smiles throughout, twice as broadly as a posed smile's change): happy → neutral aims
+/// at the posed happy change reversed (every goal negative), the smile at least that and as far
+/// as a neutral face's (W009's neutral speech reads 0.01), never weakens the mapping's own
+/// removal, and the read-back of the export shows the smile and the raised upper lip going
+/// (measured 0.90 → 0.03 and 0.67 → 0.21; 0.90 → 0.42 while the goal was the posed change alone
+/// and her estimated neutral held a smile of 0.66).
 #[test]
 fn an_edit_away_from_an_expression_is_calibrated_to_take_the_posed_change_away() {
     use moodshift::export::strength::{GAIN, OFFSET_TAKEN};
     use moodshift::mapping::Expression;
-    use moodshift::mapping::posed::posed_change;
+    use moodshift::mapping::posed::{posed_change, posed_smile};
     let dir = tempfile::tempdir().unwrap();
     let (project, span) = demo_edit_read_back(dir.path(), "happy", "neutral");
     let strength = &project.strength[0];
@@ -818,12 +820,18 @@ fn an_edit_away_from_an_expression_is_calibrated_to_take_the_posed_change_away()
             .iter()
             .find(|(cue, _)| *cue == c.cue)
             .unwrap_or_else(|| panic!("{c:?} is not a cue of the posed smile"));
-        assert_eq!(c.goal, -posed.1, "{c:?}");
+        if c.cue == "mouthSmile" {
+            // Her smile read on the calibration frames, down to a neutral face's.
+            let level = posed_smile(Expression::Neutral).unwrap();
+            assert!(c.goal < -posed.1 && c.goal > level - 1.0, "{c:?}");
+        } else {
+            assert_eq!(c.goal, -posed.1, "{c:?}");
+        }
         assert!((GAIN.0..=GAIN.1).contains(&c.gain), "{c:?}");
         assert!((-OFFSET_TAKEN..=0.0).contains(&c.offset), "{c:?}");
         assert!(c.seen_after <= c.seen_before + 0.02, "{c:?}");
     }
-    for (cue, drop) in [("mouthSmile", 0.3), ("mouthUpperUp", 0.2)] {
+    for (cue, drop) in [("mouthSmile", 0.6), ("mouthUpperUp", 0.2)] {
         let c = span.cues.iter().find(|c| c.cue == cue).unwrap();
         eprintln!("happy → neutral: {cue} {:.2} → {:.2}", c.input, c.output);
         assert!(c.input - c.output >= drop, "{cue}: {c:?}");
@@ -833,7 +841,7 @@ fn an_edit_away_from_an_expression_is_calibrated_to_take_the_posed_change_away()
 /// A smile the source holds beyond the target's posed one, on the bundled demo clip (the
 /// astronaut smiles throughout), edited "from neutral" to sad: the calibration adds the smile as
 /// a cue to take down to a posed sad face's (W009's reads 0.00), and the export's read-back shows
-/// it going (measured 0.90 → 0.17), with the sad brows and lids still coming.
+/// it going (measured 0.90 → 0.06), with the sad brows and lids still coming.
 #[test]
 fn a_smile_the_source_holds_is_taken_down_for_a_target_that_does_not_smile() {
     use moodshift::export::strength::HELD_SMILE;

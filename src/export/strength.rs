@@ -239,7 +239,12 @@ pub fn calibrate(
             continue;
         }
         let mut goals = goals;
-        goals.extend(held_smile(target, &goals, &samples));
+        if let Some((cue, goal)) = held_smile(target, &goals, &samples) {
+            match goals.iter_mut().find(|(c, _)| *c == cue) {
+                Some(own) => own.1 = goal,
+                None => goals.push((cue, goal)),
+            }
+        }
         let mut cues: Vec<CueStrength> = goals
             .iter()
             .map(|&(cue, goal)| CueStrength {
@@ -356,14 +361,16 @@ pub fn calibrate(
 pub const HELD_SMILE: f32 = 0.05;
 
 /// The goal that takes a smile the source holds beyond the target's posed one away
-/// (`("mouthSmile", −excess)`), where `goals` have none of their own for the smile.
+/// (`("mouthSmile", −excess)`): added where `goals` have none of their own for the smile, and
+/// in place of their own where that takes less away (an edit away from happy takes a posed
+/// smile's change, which leaves a broader smile half held: the bundled astronaut's 0.90).
 fn held_smile(
     target: Expression,
     goals: &[(&'static str, f32)],
     samples: &[Sample],
 ) -> Option<(&'static str, f32)> {
     let level = posed_smile(target)?;
-    if samples.is_empty() || goals.iter().any(|(cue, _)| *cue == "mouthSmile") {
+    if samples.is_empty() {
         return None;
     }
     let held = samples
@@ -371,7 +378,12 @@ fn held_smile(
         .map(|s| cue_of("mouthSmile", &s.reading))
         .sum::<f32>()
         / samples.len() as f32;
-    (held - level >= HELD_SMILE).then_some(("mouthSmile", level - held))
+    let goal = level - held;
+    let own = goals
+        .iter()
+        .find(|(cue, _)| *cue == "mouthSmile")
+        .map(|g| g.1);
+    (held - level >= HELD_SMILE && own.is_none_or(|g| goal < g)).then_some(("mouthSmile", goal))
 }
 
 /// How the calibration moves one cue: its gain on the mapping's change, or a constant change
@@ -600,14 +612,22 @@ mod tests {
         let fear = posed_change_between(Expression::Neutral, Expression::Fearful);
         let (_, goal) = held_smile(Expression::Fearful, &fear, &samples).unwrap();
         assert!((goal + 0.11).abs() < 1e-6, "goal {goal}");
-        // A smile within reach of the posed one, a happy target and goals with a smile of
-        // their own (an edit away from happy) are left alone.
+        // A smile within reach of the posed one and a happy target are left alone, and so are
+        // goals with a smile of their own (an edit away from happy) that take more away.
         assert!(held_smile(Expression::Fearful, &fear, &[smiling(0.25)]).is_none());
         let happy = posed_change_between(Expression::Neutral, Expression::Happy);
         assert!(held_smile(Expression::Happy, &happy, &samples).is_none());
         let away = posed_change_between(Expression::Happy, Expression::Sad);
         assert!(held_smile(Expression::Sad, &away, &samples).is_none());
         assert!(held_smile(Expression::Sad, &sad, &[]).is_none());
+        // A smile twice a posed one's change (the bundled astronaut's 0.90), edited back to
+        // neutral: taken down to a neutral face's, beyond the posed change's −0.405.
+        let removal = posed_change_between(Expression::Happy, Expression::Neutral);
+        let broad = [smiling(0.88), smiling(0.92)];
+        let (cue, goal) = held_smile(Expression::Neutral, &removal, &broad).unwrap();
+        assert_eq!(cue, "mouthSmile");
+        assert!((goal + 0.89).abs() < 1e-6, "goal {goal}");
+        assert!(held_smile(Expression::Neutral, &removal, &samples).is_none());
     }
 
     fn cue(goal: f32, seen: f32) -> CueStrength {

@@ -78,18 +78,20 @@ pub fn posed_change(target: Expression) -> &'static [(&'static str, f32)] {
 /// The mean mouthSmile reading of a real face posing `target` (W009's MEAD level-3 clips read
 /// by the network: sad 0.00, angry 0.06, disgusted 0.09, surprised 0.12, fearful 0.22 — a
 /// fearful face's stretched lips read as a little smile —, her neutral speech 0.01). A source
-/// that smiles well beyond it (d12's "neutral" talking clip reads 0.33: he laughs as he talks)
-/// has its smile taken down to it by the strength calibration, since none of these faces is
-/// read as the target with a smile kept: d12 → disgusted read happy on 4 of 7 frames. None for
-/// neutral, happy (whose smile is a goal of its own) and the expressions without a reference.
+/// that smiles well beyond it (d12's "neutral" talking clip reads 0.33: he laughs as he talks;
+/// the bundled astronaut photo 0.90, twice a posed smile's change) has its smile taken down to
+/// it by the strength calibration, since none of these faces is read as the target with a smile
+/// kept: d12 → disgusted read happy on 4 of 7 frames. None for happy (whose smile is a goal of
+/// its own) and the expressions without a reference.
 pub fn posed_smile(target: Expression) -> Option<f32> {
     match target {
+        Expression::Neutral => Some(0.01),
         Expression::Sad => Some(0.0),
         Expression::Angry => Some(0.06),
         Expression::Disgusted => Some(0.09),
         Expression::Surprised => Some(0.12),
         Expression::Fearful => Some(0.22),
-        Expression::Neutral | Expression::Happy | Expression::Contempt | Expression::Calm => None,
+        Expression::Happy | Expression::Contempt | Expression::Calm => None,
     }
 }
 
