@@ -209,9 +209,10 @@ pub fn unsmiling_neutral(
         .iter()
         .filter_map(|n| crate::face::rig::index(n))
         .collect();
+    // The network reads the face at rest: its landmarks alone (no deltas to transfer).
     let smile_read = |face: &[[f32; 3]]| -> Option<Vec<f32>> {
-        let rig = transfer(template, generic, face);
-        let read = crate::face::check::scores(&net, &rig, &[0.0; 52]).ok()?;
+        let points = crate::face::check::frontal_pixels(&crate::face::rig::with_irises(face));
+        let read = crate::face::check::reindex(&net.scores_for_landmarks(&points).ok()?);
         Some(smiles.iter().map(|&k| read[k]).collect())
     };
     let smiling = |read: &[f32]| read.iter().any(|&s| s >= NEUTRAL_SMILE);
