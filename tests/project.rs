@@ -464,23 +464,14 @@ fn a_smile_absorbed_into_the_estimated_neutral_is_taken_out_and_a_real_neutral_i
     let after = smile_of(&fixed);
     eprintln!("neutral with a smile: mouthSmile {before:?} -> {after:?}");
     assert!(after.iter().all(|&s| s < NEUTRAL_SMILE), "{after:?}");
-    let worst = |face: &[[f32; 3]]| {
+    let distances = |face: &[[f32; 3]]| -> Vec<f32> {
         face.iter()
             .zip(&neutral)
-            .map(|(a, b)| {
-                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-            })
-            .fold(0.0f32, f32::max)
+            .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f32>().sqrt())
+            .collect()
     };
-    let mean = |face: &[[f32; 3]]| {
-        face.iter()
-            .zip(&neutral)
-            .map(|(a, b)| {
-                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-            })
-            .sum::<f32>()
-            / face.len() as f32
-    };
+    let worst = |face: &[[f32; 3]]| distances(face).into_iter().fold(0.0f32, f32::max);
+    let mean = |face: &[[f32; 3]]| distances(face).iter().sum::<f32>() / face.len() as f32;
     let width = |face: &[[f32; 3]]| (face[61][0] - face[291][0]).abs();
     eprintln!(
         "distance to the real neutral: largest {:.3} / {:.3} cm, mean {:.3} / {:.3} cm (smiling / after); mouth width {:.3} real, {:.3} smiling, {:.3} after",

@@ -14,7 +14,8 @@
 //!    [`MAX_INTERPOLATED_GAP`] frames between fitted frames are interpolated and flagged.
 //!
 //! A neutral given from another clip of the person ([`fit_clip_with_identity`]) replaces steps
-//! 1 and 3.
+//! 1 and 3; an estimated one that MediaPipe's network still reads smiling has the smile taken
+//! out ([`unsmiling_neutral`]) and steps 2 and 4 are run again with it.
 
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
@@ -150,7 +151,8 @@ pub fn fit_clip(
 /// [`fit_clip`] with the subject's neutral (468 vertices, cm, canonical frame) given instead of
 /// estimated — from another clip of the same person, so that an expression held through this
 /// whole clip is measured in the weights rather than absorbed into the face (steps 1 and 3 are
-/// skipped).
+/// skipped). An estimated neutral that still smiles has the smile taken out
+/// ([`unsmiling_neutral`]) and the clip is fitted again with it.
 pub fn fit_clip_with_identity(
     template: &Template,
     frames: &[Option<&[[f32; 3]]>],
