@@ -218,11 +218,11 @@ pub fn unsmiling_neutral(
         Some(smiles.iter().map(|&k| read[k]).collect())
     };
     let smiling = |read: &[f32]| read.iter().any(|&s| s >= NEUTRAL_SMILE);
-    let rig = transfer(template, generic, neutral);
     let read = smile_read(neutral)?;
     if !smiling(&read) {
         return None;
     }
+    let rig = transfer(template, generic, neutral);
     let mut step = vec![[0.0f32; 3]; neutral.len()];
     for (&k, &r) in smiles.iter().zip(&read) {
         for (s, d) in step.iter_mut().zip(&rig.deltas[k]) {
