@@ -844,7 +844,7 @@ fn an_edit_away_from_an_expression_is_calibrated_to_take_the_posed_change_away()
 /// it going (measured 0.90 → 0.06), with the sad brows and lids still coming.
 #[test]
 fn a_smile_the_source_holds_is_taken_down_for_a_target_that_does_not_smile() {
-    use moodshift::export::strength::HELD_SMILE;
+    use moodshift::export::strength::HELD;
     use moodshift::mapping::Expression;
     use moodshift::mapping::posed::posed_smile;
     let dir = tempfile::tempdir().unwrap();
@@ -856,7 +856,7 @@ fn a_smile_the_source_holds_is_taken_down_for_a_target_that_does_not_smile() {
         .find(|c| c.cue == "mouthSmile")
         .expect("the held smile is a cue");
     let level = posed_smile(Expression::Sad).unwrap();
-    assert!(smile.goal <= -HELD_SMILE, "{smile:?}");
+    assert!(smile.goal <= -HELD, "{smile:?}");
     assert!(smile.offset < 0.0, "taken away: {smile:?}");
     let cue = |name: &str| span.cues.iter().find(|c| c.cue == name).unwrap();
     let c = cue("mouthSmile");

@@ -8,8 +8,9 @@
 //! lose on it, and intensity 0.5 half of it. A cue whose read-back does not answer a raised gain
 //! keeps the gain before (a change the face reader cannot see is not pushed further), and one
 //! whose whole calibration is not seen at the strengths finally kept (the cues' levers act on
-//! each other's readings) is taken back to the mapping's own change. A smile
-//! the source holds beyond the target's posed one ([`posed_smile`]) is taken down to it. The result
+//! each other's readings) is taken back to the mapping's own change. A smile or a brow raise
+//! the source holds beyond the target's posed one ([`posed_smile`], [`posed_brows`]) is taken
+//! down to it. The result
 //! is kept in the project ([`SegmentStrength`]) and applied by the transformation, so preview and
 //! export agree.
 
@@ -24,7 +25,7 @@ use crate::composite::FaceCompositor;
 use crate::face::blendshapes::BlendshapeNet;
 use crate::face::check::reindex;
 use crate::fit::Presence;
-use crate::mapping::posed::{posed_change_between, posed_smile};
+use crate::mapping::posed::{posed_brows, posed_change_between, posed_smile};
 use crate::mapping::{Expression, ModelSet};
 use crate::project::Project;
 use crate::project::strength::{CueStrength, SegmentStrength, SlotStrength, tracked_fingerprint};
@@ -239,7 +240,7 @@ pub fn calibrate(
             continue;
         }
         let mut goals = goals;
-        if let Some((cue, goal)) = held_smile(target, &goals, &samples) {
+        for (cue, goal) in held(target, &goals, &samples) {
             match goals.iter_mut().find(|(c, _)| *c == cue) {
                 Some(own) => own.1 = goal,
                 None => goals.push((cue, goal)),
@@ -356,34 +357,35 @@ pub fn calibrate(
     Ok(done)
 }
 
-/// A source smiling at least this much (read-back, mean of the calibration frames) beyond the
-/// target's posed smile ([`posed_smile`]) has that smile taken away.
-pub const HELD_SMILE: f32 = 0.05;
+/// A source holding a smile or a brow raise at least this much (read-back, mean of the
+/// calibration frames) beyond the target's posed level ([`posed_smile`], [`posed_brows`]) has
+/// it taken away.
+pub const HELD: f32 = 0.05;
 
-/// The goal that takes a smile the source holds beyond the target's posed one away
-/// (`("mouthSmile", −excess)`): added where `goals` have none of their own for the smile, and
-/// in place of their own where that takes less away (an edit away from happy takes a posed
-/// smile's change, which leaves a broader smile half held: the bundled astronaut's 0.90).
-fn held_smile(
+/// The goals that take what the source holds beyond the target's posed levels away (`(cue,
+/// −excess)`): each added where `goals` have none of their own for the cue, and in place of
+/// their own where that takes less away (an edit away from happy takes a posed smile's change,
+/// which leaves a broader smile half held: the bundled astronaut's 0.90).
+fn held(
     target: Expression,
     goals: &[(&'static str, f32)],
     samples: &[Sample],
-) -> Option<(&'static str, f32)> {
-    let level = posed_smile(target)?;
+) -> Vec<(&'static str, f32)> {
     if samples.is_empty() {
-        return None;
+        return Vec::new();
     }
-    let held = samples
+    let smile = posed_smile(target).map(|level| ("mouthSmile", level));
+    smile
         .iter()
-        .map(|s| cue_of("mouthSmile", &s.reading))
-        .sum::<f32>()
-        / samples.len() as f32;
-    let goal = level - held;
-    let own = goals
-        .iter()
-        .find(|(cue, _)| *cue == "mouthSmile")
-        .map(|g| g.1);
-    (held - level >= HELD_SMILE && own.is_none_or(|g| goal < g)).then_some(("mouthSmile", goal))
+        .chain(posed_brows(target))
+        .filter_map(|&(cue, level)| {
+            let held =
+                samples.iter().map(|s| cue_of(cue, &s.reading)).sum::<f32>() / samples.len() as f32;
+            let goal = level - held;
+            let own = goals.iter().find(|(c, _)| *c == cue).map(|g| g.1);
+            (held - level >= HELD && own.is_none_or(|g| goal < g)).then_some((cue, goal))
+        })
+        .collect()
 }
 
 /// How the calibration moves one cue: its gain on the mapping's change, or a constant change
@@ -589,10 +591,11 @@ fn read_round(
 mod tests {
     use super::*;
 
-    fn smiling(smile: f32) -> Sample {
+    /// A calibration frame read with `values` on the named shapes and none elsewhere.
+    fn reading(values: &[(&str, f32)]) -> Sample {
         let mut reading = [0.0f32; 52];
-        for name in ["mouthSmileLeft", "mouthSmileRight"] {
-            reading[crate::face::rig::index(name).unwrap()] = smile;
+        for &(name, v) in values {
+            reading[crate::face::rig::index(name).unwrap()] = v;
         }
         Sample {
             index: 0,
@@ -601,33 +604,83 @@ mod tests {
         }
     }
 
+    fn smiling(smile: f32) -> Sample {
+        reading(&[("mouthSmileLeft", smile), ("mouthSmileRight", smile)])
+    }
+
+    /// The one held goal of `cue`, if any.
+    fn held_goal(
+        target: Expression,
+        goals: &[(&'static str, f32)],
+        samples: &[Sample],
+        cue: &str,
+    ) -> Option<f32> {
+        let found: Vec<_> = held(target, goals, samples)
+            .into_iter()
+            .filter(|(c, _)| *c == cue)
+            .collect();
+        assert!(found.len() <= 1, "{found:?}");
+        found.first().map(|g| g.1)
+    }
+
     #[test]
     fn a_smile_held_beyond_the_targets_posed_one_is_taken_down_to_it() {
         let samples = [smiling(0.30), smiling(0.36)];
+        let smile = |t, g: &[(&'static str, f32)], s: &[Sample]| held_goal(t, g, s, "mouthSmile");
         let sad = posed_change_between(Expression::Neutral, Expression::Sad);
-        let (cue, goal) = held_smile(Expression::Sad, &sad, &samples).unwrap();
-        assert_eq!(cue, "mouthSmile");
+        let goal = smile(Expression::Sad, &sad, &samples).unwrap();
         assert!((goal + 0.33).abs() < 1e-6, "goal {goal}");
         // Down to the target's own posed smile, not to none.
         let fear = posed_change_between(Expression::Neutral, Expression::Fearful);
-        let (_, goal) = held_smile(Expression::Fearful, &fear, &samples).unwrap();
+        let goal = smile(Expression::Fearful, &fear, &samples).unwrap();
         assert!((goal + 0.11).abs() < 1e-6, "goal {goal}");
         // A smile within reach of the posed one and a happy target are left alone, and so are
         // goals with a smile of their own (an edit away from happy) that take more away.
-        assert!(held_smile(Expression::Fearful, &fear, &[smiling(0.25)]).is_none());
+        assert!(smile(Expression::Fearful, &fear, &[smiling(0.25)]).is_none());
         let happy = posed_change_between(Expression::Neutral, Expression::Happy);
-        assert!(held_smile(Expression::Happy, &happy, &samples).is_none());
+        assert!(held(Expression::Happy, &happy, &samples).is_empty());
         let away = posed_change_between(Expression::Happy, Expression::Sad);
-        assert!(held_smile(Expression::Sad, &away, &samples).is_none());
-        assert!(held_smile(Expression::Sad, &sad, &[]).is_none());
+        assert!(smile(Expression::Sad, &away, &samples).is_none());
+        assert!(held(Expression::Sad, &sad, &[]).is_empty());
         // A smile twice a posed one's change (the bundled astronaut's 0.90), edited back to
         // neutral: taken down to a neutral face's, beyond the posed change's −0.405.
         let removal = posed_change_between(Expression::Happy, Expression::Neutral);
         let broad = [smiling(0.88), smiling(0.92)];
-        let (cue, goal) = held_smile(Expression::Neutral, &removal, &broad).unwrap();
-        assert_eq!(cue, "mouthSmile");
+        let goal = smile(Expression::Neutral, &removal, &broad).unwrap();
         assert!((goal + 0.89).abs() < 1e-6, "goal {goal}");
-        assert!(held_smile(Expression::Neutral, &removal, &samples).is_none());
+        assert!(smile(Expression::Neutral, &removal, &samples).is_none());
+    }
+
+    #[test]
+    fn brows_resting_raised_are_lowered_for_a_target_whose_posed_face_holds_no_raise() {
+        // W009's neutral speech: browInnerUp 0.32, browOuterUp 0.28.
+        let high = [reading(&[
+            ("browInnerUp", 0.32),
+            ("browOuterUpLeft", 0.27),
+            ("browOuterUpRight", 0.29),
+        ])];
+        let goal = |t, cue| held_goal(t, &posed_change_between(Expression::Neutral, t), &high, cue);
+        // Anger takes both raises away, disgust the inner one and a little of the outer one,
+        // sadness the outer one (its inner raise is its own goal, +0.18).
+        assert!((goal(Expression::Angry, "browInnerUp").unwrap() + 0.31).abs() < 1e-6);
+        assert!((goal(Expression::Angry, "browOuterUp").unwrap() + 0.27).abs() < 1e-6);
+        assert!((goal(Expression::Disgusted, "browInnerUp").unwrap() + 0.31).abs() < 1e-6);
+        assert!((goal(Expression::Disgusted, "browOuterUp").unwrap() + 0.06).abs() < 1e-6);
+        assert!((goal(Expression::Sad, "browOuterUp").unwrap() + 0.24).abs() < 1e-6);
+        assert!(goal(Expression::Sad, "browInnerUp").is_none());
+        // Faces that raise their brows keep them, and so does an edit back to neutral.
+        for t in [
+            Expression::Happy,
+            Expression::Surprised,
+            Expression::Fearful,
+            Expression::Neutral,
+        ] {
+            assert!(goal(t, "browInnerUp").is_none() && goal(t, "browOuterUp").is_none());
+        }
+        // Brows at rest (d20 reads 0.00–0.01) are left alone.
+        let low = [reading(&[("browInnerUp", 0.01), ("browOuterUpLeft", 0.02)])];
+        let angry = posed_change_between(Expression::Neutral, Expression::Angry);
+        assert!(held(Expression::Angry, &angry, &low).is_empty());
     }
 
     fn cue(goal: f32, seen: f32) -> CueStrength {

@@ -95,6 +95,23 @@ pub fn posed_smile(target: Expression) -> Option<f32> {
     }
 }
 
+/// The brows' raise a real face posing `target` still holds (read-back cue, level): W009's MEAD
+/// level-3 clips read by the project's tracker and network, whole clips (her neutral speech
+/// reads browInnerUp 0.32, browOuterUp 0.28 — her brows rest high). Her anger takes both raises
+/// away (0.01 / 0.01), her disgust the inner one (0.01 / 0.22), her sadness the outer one (0.04;
+/// its inner raise is a goal of its own); happy, surprised and fearful faces raise theirs (none
+/// here). A source whose brows rest raised (W009, d12's browInnerUp 0.55) kept that raise under
+/// an angry edit's lowered brows — the oblique brows of worry, not a frown — so the strength
+/// calibration takes it down to these levels, as it does a held smile ([`posed_smile`]).
+pub fn posed_brows(target: Expression) -> &'static [(&'static str, f32)] {
+    match target {
+        Expression::Angry => &[("browInnerUp", 0.01), ("browOuterUp", 0.01)],
+        Expression::Disgusted => &[("browInnerUp", 0.01), ("browOuterUp", 0.22)],
+        Expression::Sad => &[("browOuterUp", 0.04)],
+        _ => &[],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
