@@ -288,6 +288,13 @@ pub fn calibrate(
         let mut stale = false;
         for round in 0..=ROUNDS {
             let (asked, seen) = read_at(&cues)?;
+            tracing::debug!(
+                "calibration round {round}: {:?}",
+                cues.iter()
+                    .zip(&seen)
+                    .map(|(c, s)| format!("{} ×{:.2} {:+.2}: {:+.3}", c.cue, c.gain, c.offset, s))
+                    .collect::<Vec<_>>()
+            );
             if round == 0 {
                 for (cue, &seen) in cues.iter_mut().zip(&seen) {
                     (cue.seen_before, cue.seen_after) = (seen, seen);
@@ -401,6 +408,10 @@ struct Lever {
     before: (f32, f32),
     /// The lever's value now.
     at: f32,
+    /// The latest value whose read-back fell short of the goal, and the latest that went past
+    /// it, with their read-backs: once the goal is bracketed, a step interpolates between them.
+    short: Option<(f32, f32)>,
+    past: Option<(f32, f32)>,
     /// No further step: the read-back did not answer the last one.
     settled: bool,
 }
@@ -412,6 +423,8 @@ impl Lever {
             cap: OFFSET,
             before: (at, seen),
             at,
+            short: None,
+            past: None,
             settled: false,
         }
     }
@@ -504,16 +517,29 @@ impl Lever {
             return;
         }
         let (at, seen) = self.before;
-        // The read-back's change per unit of the lever: measured by the last step, else assumed.
-        let slope = if self.at != at && (cue.seen_after - seen).abs() > 1e-4 {
-            (cue.seen_after - seen) / (self.at - at)
-        } else if self.offset {
-            1.0
+        let here = (self.at, cue.seen_after);
+        if (cue.goal - cue.seen_after) * cue.goal.signum() > 0.0 {
+            self.short = Some(here);
         } else {
-            cue.seen_after / self.at.max(1e-3)
+            self.past = Some(here);
+        }
+        // The read-back's change per unit of the lever, from the point it is taken from: between
+        // the two sides of the goal once both were read (the network answers a gain less and
+        // less as it grows, and a secant through the last two points, both past the goal, then
+        // stepped far below it: W009 → angry's brows ×1.65 read +0.39, ×2 +0.45, ×1.15 +0.21
+        // against the goal +0.31); else measured by the last step, else assumed.
+        let (from, slope) = match (self.short, self.past) {
+            (Some(a), Some(b)) if (b.0 - a.0).abs() > 1e-6 && (b.1 - a.1).abs() > 1e-4 => {
+                (a, (b.1 - a.1) / (b.0 - a.0))
+            }
+            _ if self.at != at && (cue.seen_after - seen).abs() > 1e-4 => {
+                (here, (cue.seen_after - seen) / (self.at - at))
+            }
+            _ if self.offset => (here, 1.0),
+            _ => (here, cue.seen_after / self.at.max(1e-3)),
         };
         let wanted = if slope.abs() > 1e-4 {
-            self.at + (cue.goal - cue.seen_after) / slope
+            from.0 + (cue.goal - from.1) / slope
         } else {
             self.at + self.direction(cue.goal) * if self.offset { OFFSET_STEP } else { self.at }
         };
@@ -750,5 +776,39 @@ mod tests {
             lever.answer(&mut c);
         }
         assert!(c.offset <= LID_OFFSET + 1e-6 && c.offset > OFFSET, "{c:?}");
+    }
+
+    #[test]
+    fn a_gain_gone_past_the_goal_steps_back_between_the_readings_on_both_sides() {
+        // W009 → angry's brows as the calibration read them (gain, read-back): the network
+        // answers the gain less and less as it grows.
+        let measured = [
+            (1.0, 0.054),
+            (1.15, 0.21),
+            (1.49, 0.323),
+            (1.65, 0.392),
+            (2.0, 0.45),
+        ];
+        let read = |g: f32| {
+            let k = measured.windows(2).position(|w| g <= w[1].0).unwrap_or(3);
+            let ((g0, r0), (g1, r1)) = (measured[k], measured[k + 1]);
+            r0 + (r1 - r0) * (g - g0) / (g1 - g0)
+        };
+        let mut c = cue(0.31, read(1.0));
+        let mut lever = Lever::new(false, 1.0, c.seen_before);
+        let mut gains = Vec::new();
+        for _ in 0..ROUNDS {
+            lever.step(&mut c);
+            c.seen_after = read(c.gain);
+            lever.answer(&mut c);
+            gains.push(c.gain);
+        }
+        // ×2 (past), ×1.65 (past), then between ×1 and ×1.65 — where a secant through the
+        // last two readings, both past the goal, stepped to ×1.17 and read +0.22.
+        assert!(
+            (c.seen_after - c.goal).abs() <= CLOSE * c.goal,
+            "gains {gains:?}, read {:.3}",
+            c.seen_after
+        );
     }
 }
